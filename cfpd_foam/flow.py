@@ -1,0 +1,145 @@
+"""FrozenFlow: the steady fluid field on the tet mesh, and its interpolation (Eq. 41).
+
+Vertex values of U and of the velocity gradient G_ij = dU_i/dx_j are interpolated
+linearly in each tet with the barycentric coordinates (Eq. 41).  From G:
+
+    Omega = (1/2) curl U,  Omega_x = (G_zy - G_yz)/2, ...   (Eq. 16)
+    E_ij  = (G_ij + G_ji)/2                                  (Eq. 17)
+    (E_1..E_5) of Eqs. 18-22.
+
+The Laplacian for the Faxen correction, lap U_i = d_j G_ij, is the gradient of the
+linearly interpolated G, constant in each tet (``lapU``).
+
+``uvt[c]`` = (U_0, U_1 - U_0, U_2 - U_0, U_3 - U_0) of tet c's vertices, so that
+U(x) = U_0 + sum_k xi_k (U_k - U_0), k = 1..3 (Eq. 41 with xi_0 = 1 - xi_1 - xi_2 - xi_3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .mesh import TetMesh, bary
+
+
+@dataclass
+class FrozenFlow:
+    """Fluid fields at the mesh vertices and their per-tet forms (SI units).
+
+    Attributes:
+        U_vert: (P, 3) velocity at the vertices [m/s].
+        G_vert: (P, 9) velocity gradient dU_i/dx_j at the vertices, row-major [1/s].
+        uvt: (C, 12) per-tet velocity data (module docstring) [m/s].
+        lapU: (C, 3) Laplacian of U, constant per tet [1/(m s)].
+        rho: fluid density [kg/m^3]; mu: dynamic viscosity [Pa s].
+    """
+
+    U_vert: np.ndarray
+    G_vert: np.ndarray
+    uvt: np.ndarray
+    lapU: np.ndarray
+    rho: float
+    mu: float
+
+
+def build_flow(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray, rho: float,
+               mu: float) -> FrozenFlow:
+    """Per-tet velocity data and Laplacian from vertex values.
+
+    Args:
+        mesh: the TetMesh.
+        U_vert: (P, 3) [m/s]; G_vert: (P, 3, 3) or (P, 9) dU_i/dx_j [1/s].
+        rho: fluid density [kg/m^3]; mu: dynamic viscosity [Pa s].
+    """
+    G_vert = np.ascontiguousarray(G_vert, dtype=np.float64).reshape(-1, 9)
+    U_vert = np.ascontiguousarray(U_vert, dtype=np.float64)
+    ut = U_vert[mesh.tets]                                    # (C, 4, 3)
+    uvt = np.empty((mesh.n_tets, 12))
+    uvt[:, :3] = ut[:, 0]
+    uvt[:, 3:] = (ut[:, 1:] - ut[:, :1]).reshape(-1, 9)
+    gt = G_vert[mesh.tets]                                    # (C, 4, 9)
+    dg = gt[:, 1:] - gt[:, :1]                                # (C, 3, 9): dG over xi_1..3
+    minv = mesh.geo[:, 3:].reshape(-1, 3, 3)                  # xi_k = minv[k] . (x - x0)
+    # d G_ij / d x_l = sum_k dG[k, ij] minv[k, l]
+    dgdx = np.einsum("ckm,ckl->cml", dg, minv).reshape(-1, 3, 3, 3)   # (C, i, j, l)
+    lap = np.einsum("cijj->ci", dgdx)
+    return FrozenFlow(U_vert=U_vert, G_vert=G_vert, uvt=uvt, lapU=np.ascontiguousarray(lap),
+                      rho=float(rho), mu=float(mu))
+
+
+@nb.njit(cache=True, inline="always")
+def velocity_at(uvt, c, l1, l2, l3):
+    """U at barycentric coordinates (xi_1, xi_2, xi_3) in tet c [m/s] (Eq. 41)."""
+    u = uvt[c]
+    return (u[0] + l1 * u[3] + l2 * u[6] + l3 * u[9],
+            u[1] + l1 * u[4] + l2 * u[7] + l3 * u[10],
+            u[2] + l1 * u[5] + l2 * u[8] + l3 * u[11])
+
+
+@nb.njit(cache=True, inline="always")
+def omega_at(G_vert, tets, c, l0, l1, l2, l3):
+    """Fluid angular velocity Omega = curl(U)/2 at a point of tet c [rad/s] (Eq. 16)."""
+    a = tets[c, 0]
+    b = tets[c, 1]
+    d = tets[c, 2]
+    e = tets[c, 3]
+    # G row-major: index 3*i + j = dU_i/dx_j
+    gzy = l0 * G_vert[a, 7] + l1 * G_vert[b, 7] + l2 * G_vert[d, 7] + l3 * G_vert[e, 7]
+    gyz = l0 * G_vert[a, 5] + l1 * G_vert[b, 5] + l2 * G_vert[d, 5] + l3 * G_vert[e, 5]
+    gxz = l0 * G_vert[a, 2] + l1 * G_vert[b, 2] + l2 * G_vert[d, 2] + l3 * G_vert[e, 2]
+    gzx = l0 * G_vert[a, 6] + l1 * G_vert[b, 6] + l2 * G_vert[d, 6] + l3 * G_vert[e, 6]
+    gyx = l0 * G_vert[a, 3] + l1 * G_vert[b, 3] + l2 * G_vert[d, 3] + l3 * G_vert[e, 3]
+    gxy = l0 * G_vert[a, 1] + l1 * G_vert[b, 1] + l2 * G_vert[d, 1] + l3 * G_vert[e, 1]
+    return 0.5 * (gzy - gyz), 0.5 * (gxz - gzx), 0.5 * (gyx - gxy)
+
+
+@nb.njit(cache=True, parallel=True)
+def _sample(geo, uvt, G_vert, tets, cells, pts, U, G):
+    for i in nb.prange(pts.shape[0]):
+        c = cells[i]
+        l0, l1, l2, l3 = bary(geo, c, pts[i, 0], pts[i, 1], pts[i, 2])
+        U[i, 0], U[i, 1], U[i, 2] = velocity_at(uvt, c, l1, l2, l3)
+        for m in range(9):
+            G[i, m] = (l0 * G_vert[tets[c, 0], m] + l1 * G_vert[tets[c, 1], m]
+                       + l2 * G_vert[tets[c, 2], m] + l3 * G_vert[tets[c, 3], m])
+
+
+def sample(mesh: TetMesh, flow: FrozenFlow, cells: np.ndarray, pts: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Interpolate U and grad U at points (Eq. 41).
+
+    Args:
+        cells: (N,) tet holding each point (``mesh.locate``); pts: (N, 3) [m].
+
+    Returns:
+        U (N, 3) [m/s] and G (N, 3, 3) with G[n, i, j] = dU_i/dx_j [1/s].
+    """
+    pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+    U = np.empty((pts.shape[0], 3))
+    G = np.empty((pts.shape[0], 9))
+    _sample(mesh.geo, flow.uvt, flow.G_vert, mesh.tets, np.asarray(cells, np.int64), pts, U, G)
+    return U, G.reshape(-1, 3, 3)
+
+
+def vorticity_half(G: np.ndarray) -> np.ndarray:
+    """Omega = (1/2) curl U (Eq. 16) from G (..., 3, 3), G_ij = dU_i/dx_j [1/s]."""
+    return 0.5 * np.stack([G[..., 2, 1] - G[..., 1, 2], G[..., 0, 2] - G[..., 2, 0],
+                           G[..., 1, 0] - G[..., 0, 1]], axis=-1)
+
+
+def strain_rate(G: np.ndarray) -> np.ndarray:
+    """E_ij = (G_ij + G_ji)/2 (Eq. 17), shape (..., 3, 3) [1/s]."""
+    return 0.5 * (G + np.swapaxes(G, -1, -2))
+
+
+def strain_components(G: np.ndarray) -> np.ndarray:
+    """The five independent strain components E_1..E_5 of Eqs. 18-22, shape (..., 5) [1/s]."""
+    return np.stack([
+        G[..., 0, 0] - G[..., 2, 2],
+        G[..., 0, 1] + G[..., 1, 0],
+        G[..., 0, 2] + G[..., 2, 0],
+        G[..., 1, 2] + G[..., 2, 1],
+        G[..., 1, 1] - G[..., 2, 2],
+    ], axis=-1)

@@ -1,0 +1,188 @@
+"""Read an OpenFOAM case into a TetMesh and a FrozenFlow (with an on-disk cache).
+
+``load_case`` is the entry point: it reads the polyMesh, U and grad(U) at the chosen
+time, builds the TetMesh and the vertex values, and caches both under
+``<case>/.cfpd_cache/`` keyed by a hash of the files they come from, so a second run
+of the same case starts from a memory copy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..flow import FrozenFlow, build_flow
+from ..mesh import TetMesh, build_tetmesh, load_tetmesh, mesh_hash, save_tetmesh
+from .case import FoamCase, FoamCaseError, PatchInfo, read_case, select_time
+from .tets import tets_from_polymesh
+from .vertex_values import DIRICHLET_BCS, vertex_values
+
+__all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class LoadedCase:
+    """What the tracker needs from a case.
+
+    Attributes:
+        path: case directory; time: time directory read.
+        mesh: the TetMesh; U_vert (P, 3) [m/s]; G_vert (P, 3, 3) dU_i/dx_j [1/s].
+        U_cells: (C, 3) cell-centre velocity (for diagnostics) [m/s].
+        patch_bc: per patch, the U boundary condition type.
+        from_cache: True when mesh and vertex values came from the cache.
+    """
+
+    path: Path
+    time: str
+    mesh: TetMesh
+    U_vert: np.ndarray
+    G_vert: np.ndarray
+    U_cells: np.ndarray
+    patch_bc: dict
+    from_cache: bool
+
+    def flow(self, rho: float, mu: float) -> FrozenFlow:
+        """The FrozenFlow for fluid density rho [kg/m^3] and viscosity mu [Pa s]."""
+        return build_flow(self.mesh, self.U_vert, self.G_vert, rho, mu)
+
+
+def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
+                         bface_tet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Face values, Dirichlet flags and priorities of the boundary faces for one field.
+
+    U: faces of Dirichlet conditions (fixedValue, noSlip -> 0, ...) are imposed; others
+    (zeroGradient, slip, ...) are samples carrying their written value or the owner-cell
+    value.  grad(U): every face is a sample (``calculated`` values as written).
+
+    Returns:
+        values (B, K), dirichlet (B,) bool, priority (B,) int (2 on wall patches).
+    """
+    fd = fc.U if field == "U" else fc.gradU
+    k = 3 if field == "U" else 9
+    cells = fd.cells.reshape(fd.cells.shape[0], -1)
+    nb = bface_patch.size
+    values = cells[bface_tet].copy()
+    dirichlet = np.zeros(nb, dtype=bool)
+    priority = np.ones(nb, dtype=np.int64)
+    n_int = fc.neighbour.size
+    for pi, patch in enumerate(fc.patches):
+        sl = slice(patch.start - n_int, patch.start - n_int + patch.size)
+        bc = fd.patch_bc[patch.name]
+        if bc == "empty":
+            raise FoamCaseError(
+                f"{fc.path}/{fc.time}/{field}: patch '{patch.name}' is 'empty' (a 2-D case). "
+                "cfpd_foam tracks particles in 3-D meshes only."
+            )
+        if patch.type == "wall":
+            priority[sl] = 2
+        val = fd.patch_values.get(patch.name)
+        if field == "U" and bc == "noSlip":
+            values[sl] = 0.0
+            dirichlet[sl] = True
+        elif val is not None:
+            values[sl] = val.reshape(-1, k)
+            dirichlet[sl] = field == "U" and bc in DIRICHLET_BCS
+    return values, dirichlet, priority
+
+
+def _file_hash(paths: list[Path]) -> str:
+    h = hashlib.sha1()
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _field_files(case_dir: Path, time: str) -> list[Path]:
+    out = []
+    for name in ("U", "grad(U)"):
+        for p in (case_dir / time / name, case_dir / time / (name + ".gz")):
+            if p.is_file():
+                out.append(p)
+    return out
+
+
+def tetmesh_from_case(fc: FoamCase) -> TetMesh:
+    """Build the TetMesh of a read FoamCase."""
+    starts = np.array([p.start for p in fc.patches], dtype=np.int64)
+    sizes = np.array([p.size for p in fc.patches], dtype=np.int64)
+    n_int = fc.neighbour.size
+    if sizes.sum() != fc.faces.shape[0] - n_int:
+        raise FoamCaseError(
+            f"{fc.path}/constant/polyMesh/boundary: the patches hold {int(sizes.sum())} faces "
+            f"but the mesh has {fc.faces.shape[0] - n_int} boundary faces."
+        )
+    topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
+                              starts, sizes)
+    return build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
+                         topo.bface_tet, [p.name for p in fc.patches],
+                         [p.type for p in fc.patches])
+
+
+def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``)."""
+    out = []
+    for field, cells in (("U", fc.U.cells), ("grad(U)", fc.gradU.cells.reshape(-1, 9))):
+        vals, dirichlet, pri = boundary_face_values(fc, field, mesh.bface_patch, mesh.bface_tet)
+        out.append(vertex_values(mesh.points, mesh.tets, cells, mesh.bfaces, vals, dirichlet,
+                                 pri))
+    return out[0], out[1].reshape(-1, 3, 3)
+
+
+def load_case(case_dir: str | Path, time: str | float | None = None,
+              use_cache: bool = True) -> LoadedCase:
+    """Read a case (mesh, U, grad(U)) and build the TetMesh and vertex values.
+
+    Args:
+        case_dir: OpenFOAM case directory.
+        time: flow time to read (None: latest with U).
+        use_cache: read/write ``<case>/.cfpd_cache/``.
+
+    Raises:
+        FoamCaseError with a message naming the file and the remedy.
+    """
+    from .case import _check_case_dir, mesh_files
+
+    case_dir = Path(case_dir).resolve()
+    _check_case_dir(case_dir)
+    tname = select_time(case_dir, time)
+    cache_dir = case_dir / ".cfpd_cache"
+    mkey = mesh_hash(mesh_files(case_dir))
+    ffiles = _field_files(case_dir, tname)
+    fkey = _file_hash(ffiles) if len(ffiles) == 2 else None
+    mpath = cache_dir / f"tetmesh-{mkey}.npz"
+    fpath = cache_dir / f"fields-{mkey}-{fkey}.npz"
+    if use_cache and fkey and mpath.is_file() and fpath.is_file():
+        try:
+            mesh = load_tetmesh(mpath)
+            with np.load(fpath, allow_pickle=False) as z:
+                U_vert, G_vert, U_cells = z["U_vert"], z["G_vert"], z["U_cells"]
+                bc = dict(zip([str(s) for s in z["bc_names"]], [str(s) for s in z["bc_types"]],
+                              strict=True))
+            log.info("mesh and fields from cache %s", cache_dir)
+            return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, U_cells, bc, True)
+        except (OSError, KeyError, ValueError) as exc:
+            log.warning("ignoring unreadable cache %s (%s)", cache_dir, exc)
+    fc = read_case(case_dir, tname)
+    mesh = load_tetmesh(mpath) if (use_cache and mpath.is_file()) else tetmesh_from_case(fc)
+    U_vert, G_vert = vertex_fields(fc, mesh)
+    if use_cache:
+        try:
+            if not mpath.is_file():
+                save_tetmesh(mesh, mpath)
+            if fkey:
+                np.savez(fpath, U_vert=U_vert, G_vert=G_vert, U_cells=fc.U.cells,
+                         bc_names=np.array(list(fc.U.patch_bc)),
+                         bc_types=np.array(list(fc.U.patch_bc.values())))
+        except OSError as exc:
+            log.warning("cannot write cache in %s (%s); continuing without", cache_dir, exc)
+    return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells, fc.U.patch_bc, False)
+
+
+_unused = (PatchInfo,)

@@ -1,0 +1,329 @@
+"""Read a solved OpenFOAM case: times, polyMesh, cell and patch values of U and grad(U).
+
+Parsing is done by foamlib (ASCII, binary and gzip-compressed files); this
+module turns what it returns into flat numpy arrays and checks that the case
+is one cfpd_foam can use: a reconstructed case, a purely tetrahedral mesh, and
+the fields U and grad(U) at the chosen time.
+
+Conventions: OpenFOAM's ``grad(U)`` tensor is T_ij = d U_j / d x_i.  This
+module returns the *velocity gradient* ``gradU[c, i, j] = d U_i / d x_j`` (the
+chapter's d_j U_i), i.e. the transpose of what OpenFOAM writes.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+class FoamCaseError(Exception):
+    """A case that cannot be read; the message says where and what to do."""
+
+
+@dataclass
+class PatchInfo:
+    """One boundary patch of the polyMesh.
+
+    Attributes:
+        name: patch name, e.g. ``"walls"``.
+        type: polyMesh patch type (``wall``, ``patch``, ``symmetry``, ...).
+        start: index of the patch's first face in the face list.
+        size: number of faces.
+    """
+
+    name: str
+    type: str
+    start: int
+    size: int
+
+
+@dataclass
+class FieldData:
+    """Cell and patch values of one field.
+
+    Attributes:
+        cells: (C, 3) for U [m/s], (C, 3, 3) velocity gradient [1/s] for grad(U).
+        patch_values: per patch name, (n_faces, ...) face values, or None when the
+            file stores no value (e.g. ``zeroGradient``, ``noSlip``).
+        patch_bc: per patch name, the boundary-condition type written in the file.
+    """
+
+    cells: np.ndarray
+    patch_values: dict[str, np.ndarray | None]
+    patch_bc: dict[str, str]
+
+
+@dataclass
+class FoamCase:
+    """A solved, tetrahedral OpenFOAM case at one time.
+
+    Attributes:
+        path: case directory.
+        time: name of the time directory that was read (e.g. ``"2.5"``).
+        points: (P, 3) mesh points [m].
+        faces: (F, 3) point indices of each (triangular) face, OpenFOAM order.
+        owner: (F,) owner cell of each face.
+        neighbour: (F_internal,) neighbour cell of each internal face.
+        n_cells: number of cells C.
+        patches: boundary patches in file order.
+        U: velocity field.
+        gradU: velocity-gradient field (d U_i / d x_j, see module docstring).
+    """
+
+    path: Path
+    time: str
+    points: np.ndarray
+    faces: np.ndarray
+    owner: np.ndarray
+    neighbour: np.ndarray
+    n_cells: int
+    patches: list[PatchInfo]
+    U: FieldData
+    gradU: FieldData
+
+
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+def _foam_file(path: Path):
+    from foamlib import FoamFieldFile, FoamFile
+
+    for p in (path, path.with_name(path.name + ".gz")):
+        if p.is_file():
+            return (FoamFieldFile(p) if p.parent.name != "polyMesh" else FoamFile(p)), p
+    return None, path
+
+
+def list_times(case_dir: str | Path) -> list[str]:
+    """Names of the numeric time directories of a case, in increasing time order."""
+    case_dir = Path(case_dir)
+    times = [d.name for d in case_dir.iterdir() if d.is_dir() and _NUMBER.match(d.name)]
+    return sorted(times, key=float)
+
+
+def _check_case_dir(case_dir: Path) -> None:
+    if not case_dir.is_dir():
+        raise FoamCaseError(f"{case_dir}: no such directory. Give the path of an OpenFOAM case.")
+    if not (case_dir / "system" / "controlDict").is_file():
+        raise FoamCaseError(
+            f"{case_dir}: not an OpenFOAM case (no system/controlDict). "
+            "Give the case directory, the one that holds system/, constant/ and the time folders."
+        )
+    if not (case_dir / "constant" / "polyMesh" / "points").exists() and not (
+        case_dir / "constant" / "polyMesh" / "points.gz"
+    ).exists():
+        if any(case_dir.glob("processor*/constant/polyMesh")):
+            raise FoamCaseError(
+                f"{case_dir}: the case is decomposed (processor*/) and was not reconstructed. "
+                "Run 'reconstructParMesh -constant' and 'reconstructPar' in the case first."
+            )
+        raise FoamCaseError(
+            f"{case_dir}/constant/polyMesh: no mesh. Run the case's Allrun (or gmshToFoam) first."
+        )
+
+
+def select_time(case_dir: str | Path, time: str | float | None = None) -> str:
+    """The time directory to read: ``time`` if given (matched numerically), else the latest
+    time that holds a U field.  Raises FoamCaseError naming the available times."""
+    case_dir = Path(case_dir)
+    times = list_times(case_dir)
+    with_u = [t for t in times if (case_dir / t / "U").exists() or (case_dir / t / "U.gz").exists()]
+    if time is None or str(time) == "latestTime":
+        if not with_u:
+            hint = ""
+            if any(case_dir.glob("processor*/[0-9]*/U*")):
+                hint = " The results are in processor*/: run 'reconstructPar' first."
+            raise FoamCaseError(
+                f"{case_dir}: no time directory holds a U field (times: {times or 'none'}). "
+                f"Solve the flow first (the case's Allrun).{hint}"
+            )
+        return with_u[-1]
+    for t in times:
+        if abs(float(t) - float(time)) <= 1e-12 * max(1.0, abs(float(time))):
+            return t
+    raise FoamCaseError(
+        f"{case_dir}: time {time} not found; the case has times {times}. "
+        "Choose one of them (option --time / entry 'time') or omit it for the latest."
+    )
+
+
+def _read_points(case_dir: Path) -> np.ndarray:
+    f, p = _foam_file(case_dir / "constant" / "polyMesh" / "points")
+    pts = np.asarray(f[None], dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise FoamCaseError(f"{p}: expected a list of 3-vectors, got shape {pts.shape}.")
+    return pts
+
+
+def _read_labels(case_dir: Path, name: str) -> np.ndarray:
+    f, p = _foam_file(case_dir / "constant" / "polyMesh" / name)
+    if f is None:
+        raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    return np.asarray(f[None], dtype=np.int64).ravel()
+
+
+def _read_faces(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Faces as (offsets (F+1,), flat point indices)."""
+    f, p = _foam_file(case_dir / "constant" / "polyMesh" / "faces")
+    if f is None:
+        raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    data = f[None]
+    if isinstance(data, np.ndarray) and data.ndim == 2:
+        n, k = data.shape
+        return np.arange(0, n * k + 1, k, dtype=np.int64), data.astype(np.int64).ravel()
+    sizes = np.fromiter((len(x) for x in data), dtype=np.int64, count=len(data))
+    offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    flat = np.concatenate([np.asarray(x, dtype=np.int64) for x in data])
+    return offsets, flat
+
+
+def _read_boundary(case_dir: Path) -> list[PatchInfo]:
+    f, p = _foam_file(case_dir / "constant" / "polyMesh" / "boundary")
+    if f is None:
+        raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    raw = f[None]
+    items = raw.items() if isinstance(raw, dict) else raw
+    patches = []
+    for item in items:
+        name, d = item
+        patches.append(
+            PatchInfo(str(name), str(d["type"]), int(d["startFace"]), int(d["nFaces"]))
+        )
+    return patches
+
+
+def _describe_cells(face_sizes: np.ndarray, cell_of_face: np.ndarray, n_cells: int) -> str:
+    n_faces = np.bincount(cell_of_face, minlength=n_cells)
+    n_tri = np.bincount(cell_of_face, weights=(face_sizes == 3), minlength=n_cells).astype(int)
+    n_quad = np.bincount(cell_of_face, weights=(face_sizes == 4), minlength=n_cells).astype(int)
+    kinds = {
+        "tetrahedra": (n_faces == 4) & (n_tri == 4),
+        "pyramids": (n_faces == 5) & (n_tri == 4) & (n_quad == 1),
+        "prisms": (n_faces == 5) & (n_tri == 2) & (n_quad == 3),
+        "hexahedra": (n_faces == 6) & (n_quad == 6),
+    }
+    other = ~np.any(np.stack(list(kinds.values())), axis=0)
+    parts = [f"{int(m.sum())} {k}" for k, m in kinds.items() if m.any()]
+    if other.any():
+        parts.append(f"{int(other.sum())} other polyhedra")
+    return ", ".join(parts)
+
+
+def _read_field(case_dir: Path, time: str, name: str, patches: list[PatchInfo],
+                n_cells: int, rank: int, how_to_write: str) -> FieldData:
+    f, p = _foam_file(case_dir / time / name)
+    if f is None:
+        raise FoamCaseError(f"{case_dir / time / name}: missing. {how_to_write}")
+    shape = (3,) if rank == 1 else (9,)
+    try:
+        internal = f.internal_field
+        bfield = f.boundary_field
+    except Exception as exc:  # foamlib raises its own parse errors
+        raise FoamCaseError(f"{p}: cannot be parsed as a field file ({exc}).") from exc
+    cells = _as_values(internal, n_cells, shape, p, "internalField")
+    patch_values: dict[str, np.ndarray | None] = {}
+    patch_bc: dict[str, str] = {}
+    for patch in patches:
+        if patch.name not in bfield:
+            raise FoamCaseError(
+                f"{p}: boundaryField has no entry for patch '{patch.name}'. "
+                "The field does not belong to this mesh; rerun the solver."
+            )
+        entry = bfield[patch.name]
+        patch_bc[patch.name] = str(entry.get("type", ""))
+        if "value" in entry and patch.size > 0:
+            patch_values[patch.name] = _as_values(
+                entry["value"], patch.size, shape, p, f"boundaryField/{patch.name}/value"
+            )
+        else:
+            patch_values[patch.name] = None
+    if rank == 2:
+        # OpenFOAM writes T_ij = dU_j/dx_i; return dU_i/dx_j
+        cells = cells.reshape(-1, 3, 3).transpose(0, 2, 1).copy()
+        for k, v in patch_values.items():
+            if v is not None:
+                patch_values[k] = v.reshape(-1, 3, 3).transpose(0, 2, 1).copy()
+    return FieldData(cells=cells, patch_values=patch_values, patch_bc=patch_bc)
+
+
+def _as_values(value, n: int, shape: tuple[int, ...], path: Path, entry: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape == shape:  # uniform
+        return np.broadcast_to(arr, (n, *shape)).copy()
+    if arr.shape != (n, *shape):
+        raise FoamCaseError(
+            f"{path}: entry '{entry}' has shape {arr.shape}, expected ({n}, {shape[0]}). "
+            "The field and the mesh do not match; rerun the solver on this mesh."
+        )
+    return np.ascontiguousarray(arr)
+
+
+def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase:
+    """Read the mesh and the U and grad(U) fields of a solved tetrahedral case.
+
+    Args:
+        case_dir: the OpenFOAM case directory.
+        time: time to read (number or name); None or "latestTime" for the latest time
+            that holds U.
+
+    Returns:
+        FoamCase with flat numpy arrays (SI units).
+
+    Raises:
+        FoamCaseError: not a case, not reconstructed, time not found, a field missing,
+            a mesh that is not purely tetrahedral (with a count of each cell kind).
+    """
+    case_dir = Path(case_dir).resolve()
+    _check_case_dir(case_dir)
+    tname = select_time(case_dir, time)
+    points = _read_points(case_dir)
+    offsets, flat = _read_faces(case_dir)
+    owner = _read_labels(case_dir, "owner")
+    neighbour = _read_labels(case_dir, "neighbour")
+    patches = _read_boundary(case_dir)
+    n_faces = len(offsets) - 1
+    if owner.size != n_faces:
+        raise FoamCaseError(
+            f"{case_dir}/constant/polyMesh/owner: {owner.size} entries for {n_faces} faces."
+        )
+    n_cells = int(owner.max()) + 1 if owner.size else 0
+    if neighbour.size:
+        n_cells = max(n_cells, int(neighbour.max()) + 1)
+    sizes = np.diff(offsets)
+    cell_of_face = np.concatenate([owner, neighbour])
+    size_of = np.concatenate([sizes, sizes[: neighbour.size]])
+    faces_per_cell = np.bincount(cell_of_face, minlength=n_cells)
+    if np.any(sizes != 3) or np.any(faces_per_cell != 4):
+        raise FoamCaseError(
+            f"{case_dir}/constant/polyMesh: the mesh is not purely tetrahedral "
+            f"({_describe_cells(size_of, cell_of_face, n_cells)} of {n_cells} cells). "
+            "cfpd_foam needs a tetrahedral mesh: mesh the geometry with gmsh "
+            "(3D, tetrahedra only, '-format msh2') and convert it with gmshToFoam."
+        )
+    faces = flat.reshape(-1, 3)
+    write_u = "Solve the flow first (the case's Allrun runs the solver)."
+    write_grad = (
+        "Write it with:  postProcess -func 'grad(U)' -time " + tname
+        + "  (or the solver's -postProcess -func 'grad(U)' -latestTime)."
+    )
+    U = _read_field(case_dir, tname, "U", patches, n_cells, 1, write_u)
+    gradU = _read_field(case_dir, tname, "grad(U)", patches, n_cells, 2, write_grad)
+    return FoamCase(
+        path=case_dir, time=tname, points=points, faces=faces, owner=owner,
+        neighbour=neighbour, n_cells=n_cells, patches=patches, U=U, gradU=gradU,
+    )
+
+
+def mesh_files(case_dir: str | Path) -> list[Path]:
+    """The polyMesh files whose content defines the mesh (for cache keys)."""
+    pm = Path(case_dir) / "constant" / "polyMesh"
+    out = []
+    for name in ("points", "faces", "owner", "neighbour", "boundary"):
+        for p in (pm / name, pm / (name + ".gz")):
+            if p.is_file():
+                out.append(p)
+    return out

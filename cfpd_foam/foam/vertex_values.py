@@ -1,0 +1,128 @@
+"""Vertex values of a cell-centred OpenFOAM field that honour its boundary values.
+
+Scheme (per vertex v, for each component of the field):
+
+1. *Interior reconstruction.*  A weighted least-squares linear fit
+   f(x) = f_v + g . (x - x_v) through the values at the centres of the cells
+   that share v, and, for boundary vertices, through the face-centre values of
+   the adjacent boundary faces whose patch is not Dirichlet (zeroGradient faces
+   carry the owner-cell value, ``calculated`` faces their written value).
+   Weights are 1/|x - x_v|^2; the fit is exact for linear fields, so it is
+   second-order accurate, unlike the plain averages of VTK or foamToVTK.  A
+   small Tikhonov term on g keeps the 4x4 normal equations regular at corner
+   vertices that see few samples (it only biases the fit towards the weighted
+   mean there).
+2. *Dirichlet override.*  A vertex on a face of a Dirichlet patch (fixedValue,
+   noSlip, movingWallVelocity, ...) takes the mean of those faces' values: a
+   no-slip wall vertex gets U = 0 exactly.  Where a vertex touches Dirichlet
+   faces of several patches, the faces of ``wall``-type patches win (the rim
+   vertex between a wall and a uniform inlet is a wall vertex, U = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# boundary conditions whose face values are imposed (Dirichlet) on U
+DIRICHLET_BCS = {
+    "fixedValue", "noSlip", "movingWallVelocity", "uniformFixedValue",
+    "flowRateInletVelocity", "surfaceNormalFixedValue", "rotatingWallVelocity",
+    "codedFixedValue", "timeVaryingMappedFixedValue", "fixedMeanOutletInlet",
+    "pressureInletVelocity", "translatingWallVelocity",
+}
+
+_TIKHONOV = 1e-3
+
+
+def face_centres(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) centroids [m] of triangles ``faces`` (F, 3)."""
+    return points[faces].mean(axis=1)
+
+
+def vertex_values(
+    points: np.ndarray,
+    tets: np.ndarray,
+    cell_values: np.ndarray,
+    bfaces: np.ndarray,
+    bface_values: np.ndarray,
+    bface_dirichlet: np.ndarray,
+    bface_priority: np.ndarray,
+) -> np.ndarray:
+    """Vertex values of a cell-centred field (see the module docstring for the scheme).
+
+    Args:
+        points: (P, 3) vertex positions [m].
+        tets: (C, 4) vertex indices per cell.
+        cell_values: (C, K) cell-centre values (K components, any unit).
+        bfaces: (B, 3) boundary triangles.
+        bface_values: (B, K) boundary face values.
+        bface_dirichlet: (B,) bool, the face's value is imposed.
+        bface_priority: (B,) int, among Dirichlet faces at one vertex only those of the
+            highest priority count (2 for wall patches, 1 otherwise).
+
+    Returns:
+        (P, K) vertex values.
+    """
+    n_pts = points.shape[0]
+    cell_values = cell_values.reshape(cell_values.shape[0], -1)
+    bface_values = bface_values.reshape(bface_values.shape[0], -1)
+    k = cell_values.shape[1]
+    centres = points[tets].mean(axis=1)
+
+    # samples: (vertex, position, value) pairs
+    sv = [tets.ravel()]
+    sx = [np.repeat(centres, 4, axis=0)]
+    sf = [np.repeat(cell_values, 4, axis=0)]
+    soft = ~bface_dirichlet
+    if soft.any():
+        fc = face_centres(points, bfaces[soft])
+        sv.append(bfaces[soft].ravel())
+        sx.append(np.repeat(fc, 3, axis=0))
+        sf.append(np.repeat(bface_values[soft], 3, axis=0))
+    sv = np.concatenate(sv)
+    dx = np.concatenate(sx) - points[sv]
+    fv = np.concatenate(sf)
+    d2 = np.einsum("ij,ij->i", dx, dx)
+    w = 1.0 / np.maximum(d2, 1e-300)
+
+    # normal equations of the weighted fit in the basis (1, dx/h), h = local scale
+    wsum = np.bincount(sv, weights=w, minlength=n_pts)
+    h = np.sqrt(np.bincount(sv, weights=w * d2, minlength=n_pts) / np.maximum(wsum, 1e-300))
+    h = np.where(h > 0, h, 1.0)
+    basis = np.empty((sv.size, 4))
+    basis[:, 0] = 1.0
+    basis[:, 1:] = dx / h[sv, None]
+    A = np.zeros((n_pts, 4, 4))
+    for i in range(4):
+        for j in range(i, 4):
+            A[:, i, j] = np.bincount(sv, weights=w * basis[:, i] * basis[:, j], minlength=n_pts)
+            A[:, j, i] = A[:, i, j]
+    for i in range(1, 4):
+        A[:, i, i] += _TIKHONOV * wsum
+    rhs = np.zeros((n_pts, 4, k))
+    for i in range(4):
+        wb = w * basis[:, i]
+        for c in range(k):
+            rhs[:, i, c] = np.bincount(sv, weights=wb * fv[:, c], minlength=n_pts)
+    used = wsum > 0
+    out = np.zeros((n_pts, k))
+    out[used] = np.linalg.solve(A[used], rhs[used])[:, 0, :]
+
+    # Dirichlet override, highest priority per vertex
+    if bface_dirichlet.any():
+        dfaces = bfaces[bface_dirichlet]
+        dval = bface_values[bface_dirichlet]
+        dpri = bface_priority[bface_dirichlet]
+        dv = dfaces.ravel()
+        dp = np.repeat(dpri, 3)
+        vmax = np.full(n_pts, -1)
+        np.maximum.at(vmax, dv, dp)
+        keep = dp == vmax[dv]
+        dv = dv[keep]
+        vals = np.repeat(dval, 3, axis=0)[keep]
+        cnt = np.bincount(dv, minlength=n_pts)
+        hit = cnt > 0
+        for c in range(k):
+            s = np.bincount(dv, weights=vals[:, c], minlength=n_pts)
+            out[hit, c] = s[hit] / cnt[hit]
+    return out

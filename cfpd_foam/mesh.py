@@ -1,0 +1,524 @@
+"""TetMesh: a tetrahedral mesh with face neighbours, barycentric inverses, walk and wall distance.
+
+Chapter section 3.1.  For tet c with vertices x_0..x_3 the barycentric coordinates of a
+point x solve Eq. 36; we store the inverse in the equivalent, better-conditioned form
+
+    (xi_1, xi_2, xi_3) = M_c^{-1} (x - x_0),    xi_0 = 1 - xi_1 - xi_2 - xi_3,
+
+with M_c = [x_1 - x_0, x_2 - x_0, x_3 - x_0] (absolute coordinates in Eq. 36 lose
+log10(|x| / h) digits).  Row ``geo[c]`` = (x_0, M_c^{-1} row-major), 12 float64.
+A point is inside c iff all xi >= -tol; the most negative xi names the face to
+cross.  Face k of a tet is the face opposite vertex k.
+
+Walk (``walk``): from a point in tet c towards r1 along the straight segment;
+in each tet the exit face is the one whose xi reaches zero first along the
+segment, O(cells crossed).  Crossing a boundary face stops the walk and returns
+the face and the exact crossing point.  Points on faces, edges or vertices are
+handled by the tolerance and by a bound on the number of steps; a walk that
+exceeds it is reported (status WALK_FAILED) and resolved by the global locator.
+
+Wall distance (Eqs. 37-40, extended from the face plane to the closest point of the
+triangle): per tet a list of the wall faces that a sphere of radius <= a_max centred
+in the tet can touch, so faces of neighbouring tets count.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+from scipy.spatial import cKDTree
+
+log = logging.getLogger(__name__)
+
+WALK_INSIDE = 0
+WALK_BOUNDARY = 1
+WALK_FAILED = 2
+
+BARY_TOL = 1e-10
+CACHE_VERSION = 1
+
+
+@dataclass
+class TetMesh:
+    """A tetrahedral mesh ready for particle tracking (all arrays SI).
+
+    Attributes:
+        points: (P, 3) vertex positions [m].
+        tets: (C, 4) int64 vertex indices, positively oriented.
+        neighbours: (C, 4) int64 tet across face k (opposite vertex k), or -(b+1) for
+            boundary face b.
+        geo: (C, 12) float64 barycentric data: x_0 then M^{-1} row-major (module docstring).
+        volume: (C,) tet volumes [m^3].
+        bfaces: (B, 3) int64 boundary triangles.
+        bface_patch: (B,) int32 patch index.
+        bface_tet: (B,) int64 owner tet.
+        bface_normal: (B, 3) unit normal pointing into the fluid.
+        bface_xyz: (B, 9) float64 triangle vertex coordinates (x_a, x_b, x_c).
+        patch_names: list of patch names; patch_types: their polyMesh types.
+        centroids: (C, 3) tet centroids [m].
+    """
+
+    points: np.ndarray
+    tets: np.ndarray
+    neighbours: np.ndarray
+    geo: np.ndarray
+    volume: np.ndarray
+    bfaces: np.ndarray
+    bface_patch: np.ndarray
+    bface_tet: np.ndarray
+    bface_normal: np.ndarray
+    bface_xyz: np.ndarray
+    centroids: np.ndarray
+    patch_names: list
+    patch_types: list
+
+    @property
+    def n_tets(self) -> int:
+        """Number of tetrahedra."""
+        return int(self.tets.shape[0])
+
+    def patch_index(self, name: str) -> int:
+        """Index of the patch called ``name`` (ValueError listing the patches otherwise)."""
+        try:
+            return self.patch_names.index(name)
+        except ValueError:
+            raise ValueError(
+                f"no patch '{name}'; the mesh has patches {self.patch_names}"
+            ) from None
+
+
+def build_tetmesh(
+    points: np.ndarray,
+    tets: np.ndarray,
+    neighbours: np.ndarray,
+    bfaces: np.ndarray,
+    bface_patch: np.ndarray,
+    bface_tet: np.ndarray,
+    patch_names: list,
+    patch_types: list,
+) -> TetMesh:
+    """Precompute barycentric inverses, volumes, centroids and boundary-face geometry.
+
+    Args: see TetMesh; ``tets`` must be positively oriented and ``neighbours`` follow
+    the face-k-opposite-vertex-k convention (as ``foam.tets.tets_from_polymesh`` returns).
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    x = points[tets]
+    m = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
+    det = np.linalg.det(m)
+    if np.any(det <= 0):
+        bad = int(np.sum(det <= 0))
+        raise ValueError(f"{bad} tetrahedra have zero or negative volume; check the mesh")
+    minv = np.linalg.inv(m)
+    geo = np.empty((tets.shape[0], 12))
+    geo[:, :3] = x[:, 0]
+    geo[:, 3:] = minv.reshape(-1, 9)
+    bx = points[bfaces]
+    nrm = np.cross(bx[:, 1] - bx[:, 0], bx[:, 2] - bx[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    cent = x.mean(axis=1)
+    # inward: towards the owner tet's centroid
+    sign = np.sign(np.einsum("ij,ij->i", cent[bface_tet] - bx[:, 0], nrm))
+    nrm *= sign[:, None]
+    return TetMesh(
+        points=points,
+        tets=np.ascontiguousarray(tets, dtype=np.int64),
+        neighbours=np.ascontiguousarray(neighbours, dtype=np.int64),
+        geo=geo,
+        volume=det / 6.0,
+        bfaces=np.ascontiguousarray(bfaces, dtype=np.int64),
+        bface_patch=np.ascontiguousarray(bface_patch, dtype=np.int32),
+        bface_tet=np.ascontiguousarray(bface_tet, dtype=np.int64),
+        bface_normal=np.ascontiguousarray(nrm),
+        bface_xyz=np.ascontiguousarray(bx.reshape(-1, 9)),
+        centroids=cent,
+        patch_names=list(patch_names),
+        patch_types=list(patch_types),
+    )
+
+
+# --------------------------------------------------------------------- kernels
+@nb.njit(cache=True, inline="always")
+def bary(geo, c, x, y, z):
+    """Barycentric coordinates (xi_0..xi_3) of point (x, y, z) [m] in tet c."""
+    g = geo[c]
+    dx = x - g[0]
+    dy = y - g[1]
+    dz = z - g[2]
+    l1 = g[3] * dx + g[4] * dy + g[5] * dz
+    l2 = g[6] * dx + g[7] * dy + g[8] * dz
+    l3 = g[9] * dx + g[10] * dy + g[11] * dz
+    return 1.0 - l1 - l2 - l3, l1, l2, l3
+
+
+@nb.njit(cache=True)
+def walk(geo, neighbours, c, x0, y0, z0, x1, y1, z1, max_steps):
+    """Walk from (x0,y0,z0) in tet c along the segment to (x1,y1,z1) [m].
+
+    Returns (status, tet, bface, t): status WALK_INSIDE with the tet holding the end
+    point; WALK_BOUNDARY with the boundary face crossed first and the segment parameter
+    t in [0, 1] of the crossing (crossing point = r0 + t (r1 - r0)), tet = its owner;
+    WALK_FAILED after max_steps tets (degenerate geometry), tet = last tet visited.
+    """
+    t_prev = 0.0
+    for _ in range(max_steps):
+        e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
+        mn = min(min(e0, e1), min(e2, e3))
+        if mn >= -BARY_TOL:
+            return WALK_INSIDE, c, -1, 1.0
+        s0, s1, s2, s3 = bary(geo, c, x0, y0, z0)
+        # parameter at which each decreasing xi reaches 0
+        best_t = 2.0
+        best_k = -1
+        for k in range(4):
+            if k == 0:
+                a, b = s0, e0
+            elif k == 1:
+                a, b = s1, e1
+            elif k == 2:
+                a, b = s2, e2
+            else:
+                a, b = s3, e3
+            if b < -BARY_TOL and b < a:
+                tk = a / (a - b) if a > 0.0 else 0.0
+                if tk < best_t:
+                    best_t = tk
+                    best_k = k
+        if best_k < 0:  # numerically inside after all
+            return WALK_INSIDE, c, -1, 1.0
+        if best_t < t_prev:
+            best_t = t_prev
+        t_prev = best_t
+        nbr = neighbours[c, best_k]
+        if nbr < 0:
+            return WALK_BOUNDARY, c, -nbr - 1, min(max(best_t, 0.0), 1.0)
+        c = nbr
+    return WALK_FAILED, c, -1, t_prev
+
+
+@nb.njit(cache=True, inline="always")
+def closest_point_triangle(px, py, pz, t):
+    """Closest point to p on triangle t = (a, b, c) flattened (9,); Ericson 2005, 5.1.5."""
+    ax, ay, az = t[0], t[1], t[2]
+    abx, aby, abz = t[3] - ax, t[4] - ay, t[5] - az
+    acx, acy, acz = t[6] - ax, t[7] - ay, t[8] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az
+    bpx, bpy, bpz = px - t[3], py - t[4], pz - t[5]
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return t[3], t[4], t[5]
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz
+    cpx, cpy, cpz = px - t[6], py - t[7], pz - t[8]
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return t[6], t[7], t[8]
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return (t[3] + w * (t[6] - t[3]), t[4] + w * (t[7] - t[4]), t[5] + w * (t[8] - t[5]))
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
+
+
+@nb.njit(cache=True)
+def nearest_wall(wall_ptr, wall_idx, bface_xyz, c, px, py, pz):
+    """Nearest candidate wall face of tet c to point p [m].
+
+    Returns (distance [m], face index or -1, nearest point x, y, z).  Distance is
+    +inf when tet c has no wall candidates.
+    """
+    best = np.inf
+    bf = -1
+    qx = qy = qz = 0.0
+    for j in range(wall_ptr[c], wall_ptr[c + 1]):
+        f = wall_idx[j]
+        cx, cy, cz = closest_point_triangle(px, py, pz, bface_xyz[f])
+        d2 = (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2
+        if d2 < best:
+            best = d2
+            bf = f
+            qx, qy, qz = cx, cy, cz
+    return np.sqrt(best), bf, qx, qy, qz
+
+
+@nb.njit(cache=True, parallel=True)
+def _locate_many(geo, neighbours, centroids, start, pts, max_steps):
+    n = pts.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    status = np.empty(n, dtype=np.int64)
+    for i in nb.prange(n):
+        c = start[i]
+        g = centroids[c]
+        st, cc, _, _ = walk(geo, neighbours, c, g[0], g[1], g[2], pts[i, 0], pts[i, 1], pts[i, 2],
+                            max_steps)
+        if st == WALK_INSIDE:
+            e0, e1, e2, e3 = bary(geo, cc, pts[i, 0], pts[i, 1], pts[i, 2])
+            if min(min(e0, e1), min(e2, e3)) >= -BARY_TOL:
+                out[i] = cc
+                status[i] = 0
+                continue
+        out[i] = cc
+        status[i] = 1
+    return out, status
+
+
+@nb.njit(cache=True, parallel=True)
+def _test_candidates(geo, cand, pts):
+    n, k = cand.shape
+    out = np.full(n, -1, dtype=np.int64)
+    for i in nb.prange(n):
+        best = -np.inf
+        for j in range(k):
+            c = cand[i, j]
+            e0, e1, e2, e3 = bary(geo, c, pts[i, 0], pts[i, 1], pts[i, 2])
+            mn = min(min(e0, e1), min(e2, e3))
+            if mn > best:
+                best = mn
+                if mn >= -BARY_TOL:
+                    out[i] = c
+                    break
+    return out
+
+
+# ------------------------------------------------------------------- locate
+def centroid_tree(mesh: TetMesh) -> cKDTree:
+    """KD-tree of the tet centroids (built once per mesh)."""
+    return cKDTree(mesh.centroids)
+
+
+def locate(mesh: TetMesh, pts: np.ndarray, tree: cKDTree | None = None,
+           k_candidates: int = 16) -> np.ndarray:
+    """Tet index holding each point, or -1 for points outside the mesh.
+
+    Args:
+        mesh: the TetMesh.
+        pts: (N, 3) positions [m].
+        tree: optional prebuilt ``centroid_tree(mesh)``.
+        k_candidates: nearest centroids tried before walking.
+
+    Returns:
+        (N,) int64 tet indices (-1 outside).  Uses the KD-tree of centroids to pick
+        candidates, tests them with barycentric coordinates, and walks from the nearest
+        centroid for the rest; points still not found are outside (a walk that reaches
+        the boundary) .
+    """
+    pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    tree = tree or centroid_tree(mesh)
+    k = min(k_candidates, mesh.n_tets)
+    _, cand = tree.query(pts, k=k)
+    cand = np.asarray(cand, dtype=np.int64).reshape(pts.shape[0], k)
+    out = _test_candidates(mesh.geo, cand, pts)
+    miss = np.flatnonzero(out < 0)
+    if miss.size:
+        cells, status = _locate_many(mesh.geo, mesh.neighbours, mesh.centroids, cand[miss, 0],
+                                     pts[miss],
+                                     100 * int(mesh.n_tets ** (1 / 3) + 10))
+        out[miss] = np.where(status == 0, cells, -1)
+    return out
+
+
+# -------------------------------------------------------------- wall lists
+def wall_candidates(mesh: TetMesh, wall_patch_mask: np.ndarray, a_max: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per tet, the wall faces a sphere of radius <= a_max centred in the tet can touch.
+
+    Args:
+        mesh: the TetMesh.
+        wall_patch_mask: (n_patches,) bool, which patches are walls (deposit or rebound).
+        a_max: largest particle radius [m].
+
+    Returns:
+        (wall_ptr (C+1,), wall_idx) CSR arrays of boundary-face indices.  Conservative:
+        face f is listed for tet c when |centroid_c - centroid_f| <= R_c + a_max + R_f,
+        R the largest centroid-to-vertex distance, which contains every face within a_max
+        of any point of the tet.
+    """
+    n = mesh.n_tets
+    wf = np.flatnonzero(wall_patch_mask[mesh.bface_patch])
+    if wf.size == 0:
+        return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    fx = mesh.bface_xyz[wf].reshape(-1, 3, 3)
+    fc = fx.mean(axis=1)
+    rf = np.linalg.norm(fx - fc[:, None], axis=2).max(axis=1)
+    x = mesh.points[mesh.tets]
+    rc = np.linalg.norm(x - mesh.centroids[:, None], axis=2).max(axis=1)
+    tree = cKDTree(fc)
+    reach = rc + a_max + rf.max()
+    d1, _ = tree.query(mesh.centroids, k=1)
+    near = np.flatnonzero(d1 <= reach)
+    lists = tree.query_ball_point(mesh.centroids[near], r=reach[near])
+    counts = np.zeros(n, dtype=np.int64)
+    counts[near] = [len(li) for li in lists]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    idx = np.empty(ptr[-1], dtype=np.int64)
+    for c, li in zip(near, lists, strict=True):
+        idx[ptr[c]:ptr[c + 1]] = wf[np.asarray(li, dtype=np.int64)]
+    # exact filter: keep faces whose distance to the tet's bounding sphere <= a_max
+    return _filter_candidates(ptr, idx, mesh, rc, a_max)
+
+
+def _filter_candidates(ptr, idx, mesh, rc, a_max):
+    if idx.size == 0:
+        return ptr, idx
+    tet_of = np.repeat(np.arange(mesh.n_tets), np.diff(ptr))
+    d = _dist_point_tri_many(mesh.centroids[tet_of], mesh.bface_xyz[idx])
+    keep = d <= rc[tet_of] + a_max
+    counts = np.bincount(tet_of[keep], minlength=mesh.n_tets)
+    new_ptr = np.zeros_like(ptr)
+    np.cumsum(counts, out=new_ptr[1:])
+    return new_ptr, idx[keep]
+
+
+@nb.njit(cache=True, parallel=True)
+def _dist_point_tri_many(p, tri):
+    n = p.shape[0]
+    out = np.empty(n)
+    for i in nb.prange(n):
+        cx, cy, cz = closest_point_triangle(p[i, 0], p[i, 1], p[i, 2], tri[i])
+        out[i] = np.sqrt((p[i, 0] - cx) ** 2 + (p[i, 1] - cy) ** 2 + (p[i, 2] - cz) ** 2)
+    return out
+
+
+def wall_distance(mesh: TetMesh, wall_ptr: np.ndarray, wall_idx: np.ndarray,
+                  cells: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Distance from each point to the nearest wall face listed for its tet.
+
+    Args:
+        cells: (N,) tet of each point; pts: (N, 3) [m].
+
+    Returns:
+        (distance (N,) [m] (inf where the tet lists no wall face), face (N,) boundary-face
+        index or -1, nearest point (N, 3) [m], inward unit normal of that face (N, 3)).
+    """
+    n = pts.shape[0]
+    d = np.empty(n)
+    f = np.empty(n, dtype=np.int64)
+    q = np.zeros((n, 3))
+    _wall_distance_many(wall_ptr, wall_idx, mesh.bface_xyz, np.asarray(cells, np.int64),
+                        np.ascontiguousarray(pts, np.float64), d, f, q)
+    nrm = np.where(f[:, None] >= 0, mesh.bface_normal[np.maximum(f, 0)], 0.0)
+    return d, f, q, nrm
+
+
+@nb.njit(cache=True, parallel=True)
+def _wall_distance_many(wall_ptr, wall_idx, bface_xyz, cells, pts, d, f, q):
+    for i in nb.prange(pts.shape[0]):
+        dd, ff, qx, qy, qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, cells[i],
+                                          pts[i, 0], pts[i, 1], pts[i, 2])
+        d[i] = dd
+        f[i] = ff
+        q[i, 0] = qx
+        q[i, 1] = qy
+        q[i, 2] = qz
+
+
+# -------------------------------------------------------------------- cache
+def mesh_hash(files: list[Path]) -> str:
+    """SHA-1 of the mesh files' contents (and the cache format version)."""
+    h = hashlib.sha1(f"cfpd-tetmesh-v{CACHE_VERSION}".encode())
+    for p in sorted(files):
+        h.update(p.name.encode())
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 22), b""):
+                h.update(block)
+    return h.hexdigest()[:16]
+
+
+def save_tetmesh(mesh: TetMesh, path: Path) -> None:
+    """Write a TetMesh to ``path`` (.npz, uncompressed, so loading is a memory copy)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {f.name: getattr(mesh, f.name) for f in fields(mesh)
+              if f.name not in ("patch_names", "patch_types")}
+    arrays["patch_names"] = np.array(mesh.patch_names)
+    arrays["patch_types"] = np.array(mesh.patch_types)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_tetmesh(path: Path) -> TetMesh:
+    """Read a TetMesh written by ``save_tetmesh``."""
+    with np.load(path) as z:
+        kw = {k: z[k] for k in z.files}
+    kw["patch_names"] = [str(s) for s in kw["patch_names"]]
+    kw["patch_types"] = [str(s) for s in kw["patch_types"]]
+    return TetMesh(**kw)
+
+
+def timed(msg: str):
+    """Context manager logging the wall time of a block at INFO level."""
+    class _T:
+        def __enter__(self):
+            self.t = time.perf_counter()
+            return self
+
+        def __exit__(self, *a):
+            self.dt = time.perf_counter() - self.t
+            log.info("%s: %.3f s", msg, self.dt)
+    return _T()
+
+
+def tetmesh_from_tets(points: np.ndarray, tets: np.ndarray, patch_of_face=None,
+                      patch_names: list | None = None,
+                      patch_types: list | None = None) -> TetMesh:
+    """A TetMesh from bare points (P, 3) [m] and tets (C, 4), e.g. a hand-made mesh.
+
+    Face neighbours are found by matching sorted face keys.  ``patch_of_face`` maps the
+    (B, 3, 3) boundary-triangle coordinates to (B,) patch indices; by default every
+    boundary face is on patch 0 ``walls`` of type ``wall``.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    tets = np.array(tets, dtype=np.int64)
+    x = points[tets]
+    det = np.einsum("ij,ij->i", np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), x[:, 3] - x[:, 0])
+    flip = det < 0
+    tets[flip, 1], tets[flip, 2] = tets[flip, 2].copy(), tets[flip, 1].copy()
+    n = tets.shape[0]
+    opp = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+    fv = tets[:, opp].reshape(-1, 3)                   # face k of tet c at row 4c + k
+    key = np.sort(fv, axis=1)
+    order = np.lexsort(key.T[::-1])
+    ks = key[order]
+    same = np.all(ks[1:] == ks[:-1], axis=1)
+    neighbours = np.full(4 * n, -1, dtype=np.int64)
+    i = np.flatnonzero(same)
+    a, b = order[i], order[i + 1]
+    neighbours[a] = b // 4
+    neighbours[b] = a // 4
+    bnd = np.flatnonzero(neighbours < 0)
+    bfaces = fv[bnd]
+    bface_tet = bnd // 4
+    neighbours[bnd] = -(np.arange(bnd.size) + 1)
+    bx = points[bfaces]
+    if patch_of_face is None:
+        bpatch = np.zeros(bnd.size, dtype=np.int32)
+        patch_names = patch_names or ["walls"]
+        patch_types = patch_types or ["wall"]
+    else:
+        bpatch = np.asarray(patch_of_face(bx), dtype=np.int32)
+    return build_tetmesh(points, tets, neighbours.reshape(n, 4), bfaces, bpatch, bface_tet,
+                         patch_names, patch_types)

@@ -1,0 +1,170 @@
+"""TetMesh on hand-made meshes: a cube split into 5 and into 6 tets, and a refined box."""
+
+import numpy as np
+import pytest
+
+from cfpd_foam.mesh import (
+    WALK_BOUNDARY,
+    WALK_INSIDE,
+    bary,
+    locate,
+    tetmesh_from_tets,
+    walk,
+    wall_candidates,
+    wall_distance,
+)
+from cfpd_foam.meshgen import CUBE5, KUHN6, box_mesh, box_patch_of_face
+
+CUBE = np.array([[x, y, z] for z in (0.0, 1.0) for y in (0.0, 1.0) for x in (0.0, 1.0)])
+
+
+def cube(split):
+    return tetmesh_from_tets(CUBE, split, box_patch_of_face((0, 0, 0), (1, 1, 1)),
+                             ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"], ["wall"] * 6)
+
+
+def brute_locate(mesh, p):
+    out = []
+    for c in range(mesh.n_tets):
+        if min(bary(mesh.geo, c, *p)) >= -1e-12:
+            out.append(c)
+    return out
+
+
+@pytest.fixture(params=["cube5", "cube6", "box"])
+def mesh(request):
+    if request.param == "cube5":
+        return cube(CUBE5)
+    if request.param == "cube6":
+        return cube(KUHN6)
+    return box_mesh((5, 4, 3))
+
+
+def test_connectivity_and_volume(mesh):
+    assert mesh.volume.sum() == pytest.approx(1.0, rel=1e-12)
+    assert np.all(mesh.volume > 0)
+    # every internal neighbour relation is symmetric
+    for c in range(mesh.n_tets):
+        for k in range(4):
+            nb = mesh.neighbours[c, k]
+            if nb >= 0:
+                assert c in mesh.neighbours[nb]
+    # boundary area = 6 faces of the unit cube
+    bx = mesh.bface_xyz.reshape(-1, 3, 3)
+    area = 0.5 * np.linalg.norm(np.cross(bx[:, 1] - bx[:, 0], bx[:, 2] - bx[:, 0]), axis=1)
+    assert area.sum() == pytest.approx(6.0, rel=1e-12)
+    assert set(np.unique(mesh.bface_patch)) == set(range(6))
+    # inward normals point into the unit cube
+    fc = bx.mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", mesh.bface_normal, 0.5 - fc) > 0)
+
+
+def test_barycentric_reconstructs_point(mesh):
+    rng = np.random.default_rng(1)
+    p = rng.random((200, 3))
+    cells = locate(mesh, p)
+    assert np.all(cells >= 0)
+    for c, x in zip(cells, p, strict=True):
+        xi = np.array(bary(mesh.geo, c, *x))
+        assert xi.sum() == pytest.approx(1.0, abs=1e-12)
+        assert xi.min() >= -1e-12
+        verts = mesh.points[mesh.tets[c]]
+        np.testing.assert_allclose(xi @ verts, x, atol=1e-12)
+        assert c in brute_locate(mesh, x)
+
+
+def test_locate_outside_is_minus_one(mesh):
+    p = np.array([[1.5, 0.5, 0.5], [-1e-6, 0.5, 0.5], [0.5, 0.5, 2.0]])
+    assert np.all(locate(mesh, p) == -1)
+
+
+def _walk(mesh, p0, p1):
+    c0 = locate(mesh, p0[None])[0]
+    return walk(mesh.geo, mesh.neighbours, c0, *p0, *p1, 10000)
+
+
+def test_random_walks_end_in_the_right_tet(mesh):
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        p0, p1 = rng.random(3), rng.random(3)
+        st, c, _, _ = _walk(mesh, p0, p1)
+        assert st == WALK_INSIDE
+        assert c in brute_locate(mesh, p1)
+
+
+@pytest.mark.parametrize("p0,p1", [
+    ((0.1, 0.1, 0.1), (0.9, 0.9, 0.9)),      # along the cube diagonal: the edge of all Kuhn tets
+    ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),      # vertex to vertex
+    ((0.5, 0.5, 0.5), (0.5, 0.5, 0.5)),      # zero-length
+    ((0.2, 0.2, 0.5), (0.8, 0.8, 0.5)),      # within the plane x = y (faces of the split)
+    ((0.5, 0.0, 0.5), (0.5, 1.0, 0.5)),      # on the boundary plane... touching faces
+    ((0.3, 0.3, 0.3), (0.5, 0.5, 0.5)),      # ends on the shared central edge/vertex
+    ((0.25, 0.5, 0.0), (0.75, 0.5, 1.0)),    # starts and ends on boundary faces
+])
+def test_degenerate_walks_terminate(mesh, p0, p1):
+    p0, p1 = np.array(p0), np.array(p1)
+    st, c, _, _ = _walk(mesh, p0, p1)
+    assert st == WALK_INSIDE
+    assert c in brute_locate(mesh, p1)
+
+
+def test_boundary_crossing_point_and_patch(mesh):
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        p0 = 0.1 + 0.8 * rng.random(3)
+        d = rng.normal(size=3)
+        p1 = p0 + 2.0 * d / np.linalg.norm(d)
+        st, c, bf, t = _walk(mesh, p0, p1)
+        assert st == WALK_BOUNDARY
+        x = p0 + t * (p1 - p0)
+        # analytic first exit of the unit cube
+        with np.errstate(divide="ignore"):
+            tt = np.where(p1 > p0, (1 - p0) / (p1 - p0), -p0 / (p1 - p0))
+        tt = np.where(np.isfinite(tt), tt, np.inf)
+        t_exact = tt.min()
+        assert t == pytest.approx(t_exact, abs=1e-12)
+        d_exit = int(np.argmin(tt))
+        side = 2 * d_exit + (1 if p1[d_exit] > p0[d_exit] else 0)
+        assert mesh.bface_patch[bf] == side
+        assert mesh.bface_tet[bf] == c
+        np.testing.assert_allclose(x[d_exit], 1.0 if side % 2 else 0.0, atol=1e-12)
+
+
+def test_wall_distance_nearest_point_normal(mesh):
+    mask = np.ones(6, dtype=bool)
+    ptr, idx = wall_candidates(mesh, mask, a_max=0.3)
+    rng = np.random.default_rng(4)
+    p = 0.02 + 0.96 * rng.random((300, 3))
+    cells = locate(mesh, p)
+    d, f, q, n = wall_distance(mesh, ptr, idx, cells, p)
+    exact = np.minimum(p, 1 - p).min(axis=1)
+    near = exact <= 0.3
+    # every point within a_max of a wall sees it through its tet's candidate list,
+    # including faces owned by other tets
+    np.testing.assert_allclose(d[near], exact[near], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(p[near] - q[near], axis=1), d[near], atol=1e-12)
+    k = np.argmin(np.minimum(p, 1 - p), axis=1)
+    sgn = np.where(p[np.arange(len(p)), k] < 0.5, 1.0, -1.0)
+    expected_n = np.zeros_like(p)
+    expected_n[np.arange(len(p)), k] = sgn
+    np.testing.assert_allclose(n[near], expected_n[near], atol=1e-12)
+    # a point in a corner, equidistant from three walls: the nearest point is on one of them
+    pc = np.array([[0.05, 0.05, 0.05]])
+    dc, _, qc, _ = wall_distance(mesh, ptr, idx, locate(mesh, pc), pc)
+    assert dc[0] == pytest.approx(0.05, abs=1e-12)
+    assert np.linalg.norm(qc[0] - pc[0]) == pytest.approx(0.05, abs=1e-12)
+    assert np.min(qc[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_candidates_include_faces_of_other_tets():
+    mesh = box_mesh((6, 6, 6))
+    ptr, idx = wall_candidates(mesh, np.ones(6, dtype=bool), a_max=0.2)
+    own = np.zeros(mesh.n_tets, dtype=bool)
+    own[mesh.bface_tet] = True
+    counts = np.diff(ptr)
+    # tets that own no boundary face but are within 0.2 of a wall still have candidates
+    inner_near = (~own) & (np.min(np.minimum(mesh.centroids, 1 - mesh.centroids), axis=1) < 0.15)
+    assert inner_near.any() and np.all(counts[inner_near] > 0)
+    # tets far from every wall have none
+    far = np.min(np.minimum(mesh.centroids, 1 - mesh.centroids), axis=1) > 0.2 + 1 / 6 * 1.8
+    assert np.all(counts[far] == 0)
