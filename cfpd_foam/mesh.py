@@ -161,17 +161,18 @@ def bary(geo, c, x, y, z):
 def walk(geo, neighbours, c, x0, y0, z0, x1, y1, z1, max_steps):
     """Walk from (x0,y0,z0) in tet c along the segment to (x1,y1,z1) [m].
 
-    Returns (status, tet, bface, t): status WALK_INSIDE with the tet holding the end
+    Returns (status, tet, bface, t, n): status WALK_INSIDE with the tet holding the end
     point; WALK_BOUNDARY with the boundary face crossed first and the segment parameter
     t in [0, 1] of the crossing (crossing point = r0 + t (r1 - r0)), tet = its owner;
     WALK_FAILED after max_steps tets (degenerate geometry), tet = last tet visited.
+    n is the number of internal faces crossed.
     """
     t_prev = 0.0
-    for _ in range(max_steps):
+    for n in range(max_steps):
         e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
         mn = min(min(e0, e1), min(e2, e3))
         if mn >= -BARY_TOL:
-            return WALK_INSIDE, c, -1, 1.0
+            return WALK_INSIDE, c, -1, 1.0, n
         s0, s1, s2, s3 = bary(geo, c, x0, y0, z0)
         # parameter at which each decreasing xi reaches 0
         best_t = 2.0
@@ -191,15 +192,15 @@ def walk(geo, neighbours, c, x0, y0, z0, x1, y1, z1, max_steps):
                     best_t = tk
                     best_k = k
         if best_k < 0:  # numerically inside after all
-            return WALK_INSIDE, c, -1, 1.0
+            return WALK_INSIDE, c, -1, 1.0, n
         if best_t < t_prev:
             best_t = t_prev
         t_prev = best_t
         nbr = neighbours[c, best_k]
         if nbr < 0:
-            return WALK_BOUNDARY, c, -nbr - 1, min(max(best_t, 0.0), 1.0)
+            return WALK_BOUNDARY, c, -nbr - 1, min(max(best_t, 0.0), 1.0), n
         c = nbr
-    return WALK_FAILED, c, -1, t_prev
+    return WALK_FAILED, c, -1, t_prev, max_steps
 
 
 @nb.njit(cache=True, inline="always")
@@ -270,7 +271,7 @@ def _locate_many(geo, neighbours, centroids, start, pts, max_steps):
     for i in nb.prange(n):
         c = start[i]
         g = centroids[c]
-        st, cc, _, _ = walk(geo, neighbours, c, g[0], g[1], g[2], pts[i, 0], pts[i, 1], pts[i, 2],
+        st, cc, _, _, _ = walk(geo, neighbours, c, g[0], g[1], g[2], pts[i, 0], pts[i, 1], pts[i, 2],
                             max_steps)
         if st == WALK_INSIDE:
             e0, e1, e2, e3 = bary(geo, cc, pts[i, 0], pts[i, 1], pts[i, 2])

@@ -87,7 +87,7 @@ def test_random_walks_end_in_the_right_tet(mesh):
     rng = np.random.default_rng(2)
     for _ in range(300):
         p0, p1 = rng.random(3), rng.random(3)
-        st, c, _, _ = _walk(mesh, p0, p1)
+        st, c, _, _, _ = _walk(mesh, p0, p1)
         assert st == WALK_INSIDE
         assert c in brute_locate(mesh, p1)
 
@@ -103,7 +103,7 @@ def test_random_walks_end_in_the_right_tet(mesh):
 ])
 def test_degenerate_walks_terminate(mesh, p0, p1):
     p0, p1 = np.array(p0), np.array(p1)
-    st, c, _, _ = _walk(mesh, p0, p1)
+    st, c, _, _, _ = _walk(mesh, p0, p1)
     assert st == WALK_INSIDE
     assert c in brute_locate(mesh, p1)
 
@@ -114,7 +114,7 @@ def test_boundary_crossing_point_and_patch(mesh):
         p0 = 0.1 + 0.8 * rng.random(3)
         d = rng.normal(size=3)
         p1 = p0 + 2.0 * d / np.linalg.norm(d)
-        st, c, bf, t = _walk(mesh, p0, p1)
+        st, c, bf, t, _ = _walk(mesh, p0, p1)
         assert st == WALK_BOUNDARY
         x = p0 + t * (p1 - p0)
         # analytic first exit of the unit cube

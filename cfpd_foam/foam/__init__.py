@@ -17,7 +17,7 @@ import numpy as np
 
 from ..flow import FrozenFlow, build_flow
 from ..mesh import TetMesh, build_tetmesh, load_tetmesh, mesh_hash, save_tetmesh
-from .case import FoamCase, FoamCaseError, PatchInfo, read_case, select_time
+from .case import FoamCase, FoamCaseError, read_case, select_time
 from .tets import tets_from_polymesh
 from .vertex_values import DIRICHLET_BCS, vertex_values
 
@@ -184,5 +184,3 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
             log.warning("cannot write cache in %s (%s); continuing without", cache_dir, exc)
     return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells, fc.U.patch_bc, False)
 
-
-_unused = (PatchInfo,)

@@ -1,0 +1,212 @@
+"""Set up and run a tracking job: particles, forces, schemes, the stepping loop.
+
+``prepare`` turns a TrackConfig and a loaded case into everything the kernel needs;
+``run`` advances it to the end time, calling ``on_output`` at every write time.
+Python only loops over output intervals; each interval is one kernel call.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import config as cfgmod
+from .engine import advance, empty_stats
+from .flow import FrozenFlow, sample
+from .forces import gravity_buoyancy
+from .foam import LoadedCase
+from .hydro import relaxation_time
+from .inject import InjectionResult, inject_box, inject_patch, inject_positions
+from .integrate import SCHEME_TRACER, choose_scheme
+from .mesh import centroid_tree, wall_candidates
+from .particles import ACTIVE, ParticleSet, make_particles
+
+log = logging.getLogger(__name__)
+
+K_BOLTZMANN = 1.380649e-23  # [J/K]
+
+
+@dataclass
+class Job:
+    """Everything a run needs (see ``prepare``)."""
+
+    cfg: cfgmod.TrackConfig
+    case: LoadedCase
+    flow: FrozenFlow
+    particles: ParticleSet
+    injection: InjectionResult
+    force: np.ndarray
+    torque: np.ndarray
+    scheme: np.ndarray
+    patch_kind: np.ndarray
+    patch_en: np.ndarray
+    patch_et: np.ndarray
+    wall_ptr: np.ndarray
+    wall_idx: np.ndarray
+    kT: float
+    stats: np.ndarray
+    diagnostics: dict
+
+
+def _radius_sampler(cfg: cfgmod.TrackConfig, rng: np.random.Generator):
+    if cfg.model == "tracer":
+        return lambda k: np.zeros(k)
+    return lambda k: 0.5 * cfgmod.sample_property(cfg.particle.diameter, k, rng)
+
+
+def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
+    """Inject the particles and precompute forces, schemes and wall lists.
+
+    Args:
+        cfg: validated settings (``config.load_config``).
+        case: the loaded case (``foam.load_case``).
+    """
+    mesh = case.mesh
+    flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
+    kind, en, et = cfgmod.patch_interactions(cfg, mesh.patch_names, mesh.patch_types)
+    rng = np.random.default_rng(cfg.seed)
+    # radius bound for the wall lists: sample the diameter distribution generously
+    if cfg.model == "tracer":
+        a_max = 0.0
+    else:
+        probe = cfgmod.sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
+        d = cfg.particle.diameter
+        dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
+        a_max = 0.5 * float(dmax)
+    wall_mask = kind != cfgmod.ESCAPE
+    wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, a_max)
+    tree = centroid_tree(mesh)
+    a_of = _radius_sampler(cfg, rng)
+    inj = cfg.injection
+    kw = dict(wall_ptr=wall_ptr, wall_idx=wall_idx, tree=tree)
+    if inj.type == "patch":
+        res = inject_patch(mesh, case.U_vert, inj.patch, cfg.n_particles, a_of, rng, **kw)
+    elif inj.type == "box":
+        res = inject_box(mesh, inj.min, inj.max, cfg.n_particles, a_of, rng, **kw)
+    else:
+        pts = cfgmod.load_positions(inj.path)
+        res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
+    a = np.maximum(res.a, 0.0)
+    if np.any(a > a_max):
+        raise cfgmod.ConfigError(f"particle radius {a.max():.3g} m exceeds the bound {a_max:.3g}")
+    rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
+    # tracers: give them a tiny nominal size so the struct is complete; a = 0 marks them
+    particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
+    # ids follow the request order (file line number), so they are stable
+    particles.id[:] = res.index
+    U, G = sample(mesh, flow, particles.cell, particles.r)
+    if inj.velocity == "fluid" or cfg.model == "tracer":
+        particles.v[:] = U
+    if cfg.rotation and cfg.model != "tracer":
+        from .flow import vorticity_half
+        particles.omega[:] = vorticity_half(G)
+    n = particles.n
+    if cfg.model == "tracer":
+        force = np.zeros((n, 3))
+        scheme = np.full(n, SCHEME_TRACER, dtype=np.int8)
+        tau = np.zeros(n)
+    else:
+        force = gravity_buoyancy(particles.m, particles.rho, cfg.fluid.rho, cfg.gravity)
+        tau = relaxation_time(particles.m, cfg.fluid.mu, particles.a)
+        scheme = choose_scheme(cfg.delta_t, tau, cfg.integrator).astype(np.int8)
+    torque = np.zeros((n, 3))
+    kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
+    diag = diagnostics(cfg, particles, U, tau, force, case)
+    return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
+               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, kT,
+               empty_stats(n), diag)
+
+
+def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
+                force: np.ndarray, case: LoadedCase) -> dict:
+    """tau_p, particle Reynolds and Stokes numbers at injection (warns when Re_p > 1).
+
+    Re_p = 2 a |u_slip| rho_f / mu with u_slip the larger of the injection slip and the
+    terminal slip F / beta; St = tau_p U_ref / L_ref with U_ref the largest vertex speed
+    and L_ref the smallest extent of the mesh bounding box.
+    """
+    if particles.n == 0 or cfg.model == "tracer":
+        return {"model": cfg.model}
+    mu, rho = cfg.fluid.mu, cfg.fluid.rho
+    beta = 6 * math.pi * mu * particles.a
+    slip_term = np.linalg.norm(force, axis=1) / beta
+    slip_inj = np.linalg.norm(particles.v - U, axis=1)
+    slip = np.maximum(slip_term, slip_inj)
+    re_p = 2 * particles.a * slip * rho / mu
+    ext = case.mesh.points.max(axis=0) - case.mesh.points.min(axis=0)
+    l_ref = float(ext.min())
+    u_ref = float(np.linalg.norm(case.U_vert, axis=1).max())
+    st = tau * u_ref / l_ref
+    d = {
+        "model": cfg.model,
+        "tau_p_s": {"min": float(tau.min()), "median": float(np.median(tau)),
+                    "max": float(tau.max())},
+        "dt_over_tau_p": {"min": float(cfg.delta_t / tau.max()),
+                          "max": float(cfg.delta_t / tau.min())},
+        "terminal_slip_m_s": {"median": float(np.median(slip_term)),
+                              "max": float(slip_term.max())},
+        "Re_p": {"median": float(np.median(re_p)), "max": float(re_p.max())},
+        "Stokes": {"median": float(np.median(st)), "max": float(st.max()),
+                   "U_ref_m_s": u_ref, "L_ref_m": l_ref},
+        "diffusivity_m2_s": float(np.median(K_BOLTZMANN * cfg.temperature / beta))
+        if cfg.model == "brownian" else 0.0,
+    }
+    if re_p.max() > 1.0:
+        n_hi = int(np.sum(re_p > 1.0))
+        msg = (f"particle Reynolds number up to {re_p.max():.3g} (> 1 for {n_hi} particles): "
+               "beyond the Stokes-drag / one-way-coupling limit of the model")
+        log.warning(msg)
+        d["warnings"] = [msg]
+    return d
+
+
+def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = None,
+        progress: Callable[[float], None] | None = None, threads: int | None = None) -> float:
+    """Advance the job to cfg.end_time (or until no particle is active).
+
+    Args:
+        on_output: called as on_output(k, t, particles) at t = t_inject + k * writeInterval,
+            k = 0 included.
+        progress: called with the fraction done after each interval.
+        threads: numba threads (None: numba's default).
+
+    Returns:
+        The time reached [s].
+    """
+    import numba
+
+    if threads:
+        numba.set_num_threads(int(threads))
+    cfg = job.cfg
+    p = job.particles
+    m = job.case.mesh
+    dt = cfg.delta_t
+    t = cfg.injection.time
+    total_steps = min(cfg.max_steps, int(round((cfg.end_time - t) / dt)))
+    per_write = max(1, int(round(cfg.write_interval / dt)))
+    if on_output:
+        on_output(0, t, p)
+    done, k = 0, 0
+    while done < total_steps:
+        n = min(per_write, total_steps - done)
+        advance(m.geo, m.neighbours, m.tets, m.bface_patch, m.bface_normal, m.bface_xyz,
+                job.wall_ptr, job.wall_idx, job.flow.uvt, job.flow.G_vert, job.flow.lapU,
+                job.patch_kind, job.patch_en, job.patch_et,
+                p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
+                p.a, p.m, p.inertia, job.force, job.torque, job.scheme,
+                cfg.fluid.mu, job.kT, dt, n, t, cfg.faxen, cfg.rotation,
+                cfg.model == "brownian", cfg.brownian_torque, 0.4, job.stats)
+        done += n
+        k += 1
+        t = cfg.injection.time + done * dt
+        if on_output:
+            on_output(k, t, p)
+        if progress:
+            progress(done / total_steps)
+        if not np.any(p.fate == ACTIVE):
+            break
+    return t
