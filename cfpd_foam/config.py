@@ -176,8 +176,9 @@ class TrackConfig:
 
     @property
     def n_steps(self) -> int:
-        """Number of time steps to reach ``end_time`` (ceil(end_time / delta_t))."""
-        return _n_steps(self.end_time, self.delta_t)
+        """Number of time steps from the injection to ``end_time``:
+        ceil((end_time - injection.time) / delta_t)."""
+        return _n_steps(self.end_time - self.injection.time, self.delta_t)
 
     @property
     def write_every(self) -> int:
@@ -208,7 +209,7 @@ def _real(x: Any, what: str = "a number") -> float:
     if not _is_number(x) or not math.isfinite(float(x)):
         hint = ""
         if isinstance(x, tuple):
-            hint = " (a missing ';' after the previous value?)"
+            hint = " (is the ';' at the end of this entry missing?)"
         raise _Bad(what + hint)
     return float(x)
 
@@ -340,8 +341,8 @@ def _distribution(unit: str):
         for k in x:
             if k not in allowed:
                 raise _Bad(
-                    f"only {', '.join(sorted(allowed))} for distribution {kind} "
-                    f"(unknown entry '{k}'; remove it)", sub=k, got=x[k], has_got=True
+                    f"no entry '{k}' in a {kind} distribution, which takes "
+                    f"{', '.join(sorted(allowed))}; remove it", sub=k, got=x[k], has_got=True
                 )
         for k in sorted(required):
             if k not in x:
@@ -361,7 +362,7 @@ def _distribution(unit: str):
             raise _Bad("0 < min < max", sub="max", got=d.max, has_got=True)
         if not lo < hi:
             raise _Bad(f"max > min = {lo:g}", sub="max", got=d.max, has_got=True)
-        if kind != "uniform" and _truncated_mass(d) < 1e-9:
+        if kind in ("logNormal", "normal") and _truncated_mass(d) < 1e-9:
             raise _Bad(
                 f"[min, max] = [{lo:g}, {hi:g}] to hold a fair part of the distribution "
                 "(it holds almost none of it)", sub="min", got=d.min, has_got=True
@@ -407,11 +408,14 @@ SCHEMA: tuple[Entry, ...] = (
        "this entry is ignored)", _integer(1), "n_particles"),
     _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks", _integer(0)),
     _e("deltaT", "1e-3", "s", "particle time step", _number(0.0, unit="s"), "delta_t"),
-    _e("endTime", "1", "s", "tracking time after which the run stops (it stops earlier "
-       "once every particle has deposited or escaped)", _number(0.0, unit="s"), "end_time"),
-    _e("writeInterval", None, "s", "time between outputs; default max(endTime/100, deltaT)",
+    _e("endTime", "1", "s", "time at which the run stops (particles move from injection.time "
+       "to endTime; the run stops earlier once every particle has deposited or escaped)",
+       _number(0.0, unit="s"), "end_time"),
+    _e("writeInterval", None, "s", "time between outputs; default max((endTime - "
+       "injection.time)/100, deltaT)",
        _number(0.0, unit="s")),
-    _e("maxSteps", "1000000", "", "safety limit: endTime / deltaT may not exceed it",
+    _e("maxSteps", "1000000", "", "safety limit: (endTime - injection.time) / deltaT may not "
+       "exceed it",
        _integer(1)),
     _e("time", "latestTime", "s", "flow time (time folder) to read U and grad(U) from: "
        "latestTime or a number", _flow_time),
@@ -511,8 +515,8 @@ seed            1;          // same seed -> bit-identical tracks
 
 deltaT          1e-3;       // [s] particle time step
 endTime         1;          // [s] stops earlier once every particle has a fate
-// writeInterval 1e-2;      // [s] default max(endTime/100, deltaT)
-maxSteps        1000000;    // safety: endTime/deltaT may not exceed it
+// writeInterval 1e-2;      // [s] default max((endTime - injection.time)/100, deltaT)
+maxSteps        1000000;    // safety: (endTime - injection.time)/deltaT may not exceed it
 
 time            latestTime; // flow time folder to read: latestTime or e.g. 100
 
@@ -946,23 +950,26 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
 
         return e.parse(FoamFile.loads(f"v {e.default};")["v"])
 
-    delta_t, end_time = get("deltaT"), get("endTime")
-    if end_time < delta_t:
+    delta_t, end_time, t_inject = get("deltaT"), get("endTime"), get("injection.time")
+    duration = end_time - t_inject
+    if duration < delta_t * (1 - 1e-9):
+        what = "'deltaT'" if t_inject == 0 else "'injection.time' + 'deltaT'"
         raise ConfigError(
-            f"{ctx.where('endTime')}: entry 'endTime' ({end_time:g} s) must be >= 'deltaT' "
-            f"({delta_t:g} s). {ctx.fix('endTime')} Increase endTime or decrease deltaT."
+            f"{ctx.where('endTime')}: entry 'endTime' ({end_time:g} s) must be >= {what} "
+            f"({t_inject + delta_t:g} s). {ctx.fix('endTime')} Increase endTime or decrease "
+            "deltaT."
         )
     max_steps = get("maxSteps")
-    if _n_steps(end_time, delta_t) > max_steps:
+    if _n_steps(duration, delta_t) > max_steps:
         raise ConfigError(
-            f"{ctx.where('maxSteps')}: entries 'endTime' / 'deltaT' = {end_time:g} / "
-            f"{delta_t:g} = {_n_steps(end_time, delta_t)} steps exceed 'maxSteps' "
-            f"({max_steps}). Raise maxSteps if you mean it, or increase deltaT or decrease "
-            "endTime."
+            f"{ctx.where('maxSteps')}: entries ('endTime' - 'injection.time') / 'deltaT' = "
+            f"{duration:g} / {delta_t:g} = {_n_steps(duration, delta_t)} steps exceed "
+            f"'maxSteps' ({max_steps}). Raise maxSteps if you mean it, or increase deltaT or "
+            "decrease endTime."
         )
     write_interval = get("writeInterval")
     if write_interval is None:
-        write_interval = max(end_time / 100.0, delta_t)
+        write_interval = max(duration / 100.0, delta_t)
     elif write_interval < delta_t * (1 - 1e-9):
         raise ConfigError(
             f"{ctx.where('writeInterval')}: entry 'writeInterval' ({write_interval:g} s) must "

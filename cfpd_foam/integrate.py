@@ -51,7 +51,7 @@ import numba
 import numpy as np
 from numba import prange
 
-from .rng import seed_streams, standard_normal
+from .rng import normal_s, seed_streams
 
 __all__ = [
     "SCHEME_EXACT",
@@ -316,11 +316,16 @@ def rotate_quat(
     """Orientation after a lab-frame rotation by theta [rad]: normalise(dq(theta) q).
 
     Args: q (w, x, y, z) unit quaternion (body -> lab); theta angular displacement.
-    Returns: 4 floats, the new unit quaternion (renormalised against drift).
+    Returns: 4 floats, the new unit quaternion.  theta = 0 returns q unchanged.
+    Renormalisation is one Newton step for 1/|p|, (3 - |p|^2)/2, exact to
+    rounding when |p|^2 = 1 + d with d ~ 1e-16 (the case here: q and dq are
+    unit), and quadratically convergent over steps from a slightly off q.
     """
+    if thx == 0.0 and thy == 0.0 and thz == 0.0:
+        return q0, q1, q2, q3
     d0, d1, d2, d3 = quat_from_rotvec(thx, thy, thz)
     p0, p1, p2, p3 = quat_mul(d0, d1, d2, d3, q0, q1, q2, q3)
-    inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+    inv = 0.5 * (3.0 - (p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3))
     return p0 * inv, p1 * inv, p2 * inv, p3 * inv
 
 
@@ -348,37 +353,31 @@ def quat_rotate_vector(
 
 
 @numba.njit(cache=True, fastmath=False)
-def _ou_draws(state, i, c):
-    """Normals for one 3-vector step: (z1x, z1y, z1z, z2x, z2y, z2z); only as many as needed.
+def _ou_draws(s, c):
+    """Normals for one 3-vector step: (z1x, z1y, z1z, z2x, z2y, z2z, s'); only those needed.
 
     Two per component if the velocity is noisy (s_vr or s_vv != 0), one if only
     the displacement is (overdamped), none if deterministic (kT = 0, tracer).
     """
     if c[3] != 0.0 or c[4] != 0.0:
-        return (
-            standard_normal(state, i),
-            standard_normal(state, i),
-            standard_normal(state, i),
-            standard_normal(state, i),
-            standard_normal(state, i),
-            standard_normal(state, i),
-        )
+        a0, s = normal_s(s)
+        a1, s = normal_s(s)
+        a2, s = normal_s(s)
+        b0, s = normal_s(s)
+        b1, s = normal_s(s)
+        b2, s = normal_s(s)
+        return a0, a1, a2, b0, b1, b2, s
     if c[2] != 0.0:
-        return (
-            standard_normal(state, i),
-            standard_normal(state, i),
-            standard_normal(state, i),
-            0.0,
-            0.0,
-            0.0,
-        )
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        a0, s = normal_s(s)
+        a1, s = normal_s(s)
+        a2, s = normal_s(s)
+        return a0, a1, a2, 0.0, 0.0, 0.0, s
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, s
 
 
 @numba.njit(cache=True, fastmath=False)
 def step_translation(
-    state: np.ndarray,
-    i: int,
+    s: np.uint64,
     dt: float,
     rx: float,
     ry: float,
@@ -395,10 +394,11 @@ def step_translation(
     mob: float,
     c: tuple,
 ) -> tuple:
-    """Translational step of particle i: returns (rx', ry', rz', vx', vy', vz').
+    """Translational step of one particle: returns (rx', ry', rz', vx', vy', vz', s').
 
     Args:
-        state, i: random streams (uint64 (N,)) and this particle's index.
+        s: the particle's random-stream state (uint64, ``rng[i]``); the
+            advanced state is returned last.
         dt: step [s]; r [m], v [m/s]: current centre and velocity.
         u: fluid velocity at r [m/s] (Faxen-corrected U + a^2 lap U / 6).
         f: non-hydrodynamic force [N] (gravity - buoyancy, ...), constant over dt.
@@ -406,7 +406,7 @@ def step_translation(
         c: (e1, f1, s_rr, s_vr, s_vv) from ``coefficients`` (precomputed).
     The drift w = u + f mob is held fixed over the step (exact if it is constant).
     """
-    z1x, z1y, z1z, z2x, z2y, z2z = _ou_draws(state, i, c)
+    z1x, z1y, z1z, z2x, z2y, z2z, s = _ou_draws(s, c)
     e1, f1, s_rr, s_vr, s_vv = c
     wx = ux + fx * mob
     wy = uy + fy * mob
@@ -421,13 +421,13 @@ def step_translation(
         wx + dx * e1 + s_vr * z1x + s_vv * z2x,
         wy + dy * e1 + s_vr * z1y + s_vv * z2y,
         wz + dz * e1 + s_vr * z1z + s_vv * z2z,
+        s,
     )
 
 
 @numba.njit(cache=True, fastmath=False)
 def step_rotation(
-    state: np.ndarray,
-    i: int,
+    s: np.uint64,
     dt: float,
     ox: float,
     oy: float,
@@ -441,10 +441,10 @@ def step_rotation(
     mob_r: float,
     c: tuple,
 ) -> tuple:
-    """Rotational step of particle i: returns (thx, thy, thz, ox', oy', oz').
+    """Rotational step of one particle: returns (thx, thy, thz, ox', oy', oz', s').
 
     Args:
-        state, i: random streams and this particle's index.
+        s: random-stream state (uint64); the advanced state is returned last.
         dt: step [s]; o: angular velocity omega [rad/s].
         W: fluid angular velocity Omega = curl(U) / 2 at the centre [rad/s].
         t: non-hydrodynamic torque [N m]; mob_r = 1 / (8 pi mu a^3) [1/(N m s)].
@@ -452,14 +452,14 @@ def step_rotation(
     Returns the lab-frame angular displacement theta [rad] over the step (apply
     it with ``rotate_quat``) and the new omega.
     """
-    return step_translation(state, i, dt, 0.0, 0.0, 0.0, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz,
-                            mob_r, c)
+    return step_translation(
+        s, dt, 0.0, 0.0, 0.0, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz, mob_r, c
+    )
 
 
 @numba.njit(cache=True, fastmath=False)
 def step_free(
-    state: np.ndarray,
-    i: int,
+    s: np.uint64,
     dt: float,
     rx: float,
     ry: float,
@@ -494,8 +494,8 @@ def step_free(
     """One step of one free particle (no walls, no collisions) in a local flow.
 
     Args:
-        state: (N,) uint64 random streams, ``state[i]`` is advanced in place.
-        i: particle index.
+        s: the particle's random-stream state (uint64): load ``s = rng[i]``
+            before the particle's time loop and store the returned one back.
         dt: time step [s].
         r, v, o, q: centre [m], velocity [m/s], angular velocity [rad/s],
             orientation quaternion (w, x, y, z).
@@ -507,7 +507,8 @@ def step_free(
             row of ``coefficient_table`` (tau = m mob, kT/m; tau_r = I mob_r, kT/I).
 
     Returns:
-        13 floats (rx, ry, rz, vx, vy, vz, ox, oy, oz, q0, q1, q2, q3), new state.
+        14 values (rx, ry, rz, vx, vy, vz, ox, oy, oz, q0, q1, q2, q3, s'):
+        the new state and the advanced random state.
 
     Draws 6 normals per 3-vector for exact OU, 3 for overdamped, 0 if
     deterministic, translation first.  The orientation update uses the
@@ -515,14 +516,14 @@ def step_free(
     keeps its direction over the step; for rotational diffusion it makes the
     decay rate of <cos theta> too small by about D_r dt / 6 (relative).
     """
-    nrx, nry, nrz, nvx, nvy, nvz = step_translation(
-        state, i, dt, rx, ry, rz, vx, vy, vz, ux, uy, uz, fx, fy, fz, mob, ct
+    nrx, nry, nrz, nvx, nvy, nvz, s = step_translation(
+        s, dt, rx, ry, rz, vx, vy, vz, ux, uy, uz, fx, fy, fz, mob, ct
     )
-    thx, thy, thz, nox, noy, noz = step_rotation(
-        state, i, dt, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz, mob_r, cr
+    thx, thy, thz, nox, noy, noz, s = step_rotation(
+        s, dt, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz, mob_r, cr
     )
     n0, n1, n2, n3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
-    return nrx, nry, nrz, nvx, nvy, nvz, nox, noy, noz, n0, n1, n2, n3
+    return nrx, nry, nrz, nvx, nvy, nvz, nox, noy, noz, n0, n1, n2, n3, s
 
 
 # ----------------------------------------------------------------------------------------------
@@ -547,16 +548,17 @@ def _simulate_linear(
         ax, ay, az = th[k, 0], th[k, 1], th[k, 2]
         c_t = (ct[k, 0], ct[k, 1], ct[k, 2], ct[k, 3], ct[k, 4])
         c_r = (cr[k, 0], cr[k, 1], cr[k, 2], cr[k, 3], cr[k, 4])
+        st = rng[k]
         for s in range(n_steps):
             ux = U0[0] + G[0, 0] * rx + G[0, 1] * ry + G[0, 2] * rz
             uy = U0[1] + G[1, 0] * rx + G[1, 1] * ry + G[1, 2] * rz
             uz = U0[2] + G[2, 0] * rx + G[2, 1] * ry + G[2, 2] * rz
-            rx, ry, rz, vx, vy, vz = step_translation(
-                rng, k, dt, rx, ry, rz, vx, vy, vz, ux, uy, uz,
+            rx, ry, rz, vx, vy, vz, st = step_translation(
+                st, dt, rx, ry, rz, vx, vy, vz, ux, uy, uz,
                 F[k, 0], F[k, 1], F[k, 2], mob[k], c_t,
             )
-            thx, thy, thz, ox, oy, oz = step_rotation(
-                rng, k, dt, ox, oy, oz, Wx, Wy, Wz, T[k, 0], T[k, 1], T[k, 2], mob_r[k], c_r
+            thx, thy, thz, ox, oy, oz, st = step_rotation(
+                st, dt, ox, oy, oz, Wx, Wy, Wz, T[k, 0], T[k, 1], T[k, 2], mob_r[k], c_r
             )
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
             ax += thx
@@ -569,6 +571,7 @@ def _simulate_linear(
                 om_out[j, k, 0], om_out[j, k, 1], om_out[j, k, 2] = ox, oy, oz
                 q_out[j, k, 0], q_out[j, k, 1], q_out[j, k, 2], q_out[j, k, 3] = q0, q1, q2, q3
                 th_out[j, k, 0], th_out[j, k, 1], th_out[j, k, 2] = ax, ay, az
+        rng[k] = st
 
 
 def simulate_free(

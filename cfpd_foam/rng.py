@@ -1,4 +1,4 @@
-"""Reproducible per-particle random streams (SplitMix64).
+"""Reproducible per-particle random streams (SplitMix64 + ziggurat normals).
 
 Every particle owns one ``uint64`` state.  A draw advances only that
 particle's state, so a run gives bit-identical numbers whatever the number of
@@ -7,24 +7,32 @@ threads or the order in which particles are processed.
 Generator: SplitMix64 (G. L. Steele, D. Lea, C. H. Flood, "Fast splittable
 pseudorandom number generators", OOPSLA 2014; reference C code by S. Vigna,
 https://prng.di.unimi.it/splitmix64.c).  The state is a Weyl sequence
-``s += 0x9E3779B97F4A7C15`` and each output is the MurmurHash3-style 64-bit
-finaliser (Stafford's "Mix13") of the new state.  SplitMix64 passes BigCrush.
+``s += 0x9E3779B97F4A7C15`` and each output is the 64-bit finaliser (Stafford's
+"Mix13") of the new state.  SplitMix64 passes BigCrush.
 
 Streams: ``seed_streams`` puts each particle at a pseudo-random point of the
-single 2^64-long Weyl cycle, from a hash of (seed, id).  Two streams of
+single 2^64-long Weyl cycle, from a double hash of (seed, id).  Two streams of
 length L among N particles overlap with probability about N^2 L / 2^64
-(e.g. 1e5 particles x 1e8 draws each: 5e-5); an overlap only makes two
+(1e5 particles x 1e8 draws each: 5e-5); an overlap would only make two
 particles share a lagged noise sequence.  This is the limit of one 64-bit
 state per particle (``ParticleSet.rng``).
 
-Normal variates: 256-layer ziggurat (Marsaglia & Tsang 2000).  Its tables are
-computed at import from libm exp/log/erfc: bit-identical results are
-guaranteed on one machine (the DESIGN's promise), not across libm versions.
+Normal variates: 256-layer ziggurat (G. Marsaglia, W. W. Tsang, "The ziggurat
+method for generating random variables", J. Stat. Softw. 5(8), 2000), ~4 ns
+each; Box-Muller is kept as a reference (``normal_pair_box_muller``, ~14 ns
+per variate).  The ziggurat tables are computed at import from libm
+exp/log/erfc: streams are bit-identical on one machine (the DESIGN's promise),
+not necessarily across libm versions.
 
-Public njit functions (hot path, no allocation):
-    next_uniform(state, i)    -> float in (0, 1)
-    standard_normal(state, i) -> float, N(0, 1)
-    normal_pair(state, i)     -> (float, float), two independent N(0, 1)
+Two forms of every draw (numba ``@njit``, no allocation):
+    array form   next_uniform(state, i), standard_normal(state, i),
+                 normal_pair(state, i) -- advance ``state[i]`` in place;
+    scalar form  uniform_s(s) -> (u, s'), normal_s(s) -> (z, s'),
+                 normal_pair_s(s) -> (z1, z2, s') -- pure, for hot loops.
+The scalar form is what the integrator uses: a non-inlined numba call that
+takes an array costs ~10 ns of reference counting, a scalar state costs
+nothing.  Load ``s = state[i]`` once per particle, thread it through the time
+loop, store it back at the end.  Both forms give the same numbers.
 """
 
 from __future__ import annotations
@@ -36,6 +44,9 @@ import numpy as np
 
 __all__ = [
     "seed_streams",
+    "uniform_s",
+    "normal_s",
+    "normal_pair_s",
     "next_uniform",
     "standard_normal",
     "normal_pair",
@@ -51,13 +62,21 @@ _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S11 = np.uint64(11)
+_S8 = np.uint64(8)
+_LOW8 = np.uint64(0xFF)
+_ONE = np.uint64(1)
 # distinct odd constant so that seed and id enter the hash differently
 _SEED_KEY = np.uint64(0xD1B54A32D192ED03)
 _TWO_M53 = 2.0**-53
 _TWO_PI = 2.0 * math.pi
 
 
-@numba.njit(cache=True, fastmath=False)
+# ----------------------------------------------------------------------------------------------
+# seeding
+# ----------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
 def _mix64(z: np.uint64) -> np.uint64:
     """SplitMix64 output function (bijective 64-bit finaliser)."""
     z = (z ^ (z >> _S30)) * _M1
@@ -79,7 +98,8 @@ def seed_streams(seed: int, ids: np.ndarray) -> np.ndarray:
 
     state_k = mix64(mix64(seed) XOR mix64(id_k * K + GAMMA)), a double hash, so
     neighbouring ids (and neighbouring seeds) land at unrelated points of the
-    SplitMix64 cycle.  The same (seed, id) always gives the same stream.
+    SplitMix64 cycle.  The same (seed, id) always gives the same stream, so a
+    particle's noise does not depend on which other particles are in the run.
 
     Args:
         seed: any Python int; reduced modulo 2^64 (negative seeds allowed).
@@ -100,19 +120,9 @@ def seed_streams(seed: int, ids: np.ndarray) -> np.ndarray:
     return _mix64_np(h ^ s)
 
 
-@numba.njit(cache=True, fastmath=False)
-def next_uniform(state: np.ndarray, i: int) -> float:
-    """Next uniform variate of stream ``i``, in the open interval (0, 1).
-
-    Advances ``state[i]`` (uint64 array, modified in place).  Uses the top 53
-    bits: u = (k + 1/2) 2^-53, k in [0, 2^53), so 2^-54 <= u <= 1 - 2^-54; never
-    0 or 1 (safe for log(u)).
-    """
-    s = state[i] + _GAMMA
-    state[i] = s
-    k = _mix64(s) >> _S11
-    return (float(k) + 0.5) * _TWO_M53
-
+# ----------------------------------------------------------------------------------------------
+# ziggurat tables
+# ----------------------------------------------------------------------------------------------
 
 # right edge of the base layer of the 256-layer normal ziggurat (Marsaglia & Tsang 2000)
 _ZIG_R = 3.6541528853610088
@@ -144,60 +154,99 @@ def _ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 _ZIG_K, _ZIG_W, _ZIG_F = _ziggurat_tables()
-_LOW8 = np.uint64(0xFF)
-_S8 = np.uint64(8)
-_ONE = np.uint64(1)
 
 
-@numba.njit(cache=True, fastmath=False)
-def standard_normal(state: np.ndarray, i: int) -> float:
-    """One standard normal variate from stream ``i`` (ziggurat method).
+# ----------------------------------------------------------------------------------------------
+# scalar-state draws (hot path)
+# ----------------------------------------------------------------------------------------------
 
-    Marsaglia & Tsang, "The ziggurat method for generating random variables",
-    J. Stat. Softw. 5(8), 2000, with 256 layers and 53-bit resolution; the tail
-    beyond R = 3.654 by Marsaglia's exponential rejection.  One 64-bit draw
-    (bits 0-7: layer, bit 8: sign, bits 11-63: abscissa) is accepted 98.8 % of
-    the time; otherwise extra draws follow, so the number of draws per normal
-    varies, but it is a deterministic function of the stream.  Updates
-    ``state[i]`` (uint64 array) in place.
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def uniform_s(s: np.uint64) -> tuple:
+    """Uniform variate in the open interval (0, 1) from state s; returns (u, s').
+
+    SplitMix64 ``next()``; the top 53 bits k give u = (k + 1/2) 2^-53, so
+    2^-54 <= u <= 1 - 2^-54: never 0 or 1 (safe for log(u), log(1 - u)).
+    """
+    s = s + _GAMMA
+    return (float(_mix64(s) >> _S11) + 0.5) * _TWO_M53, s
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def normal_s(s: np.uint64) -> tuple:
+    """Standard normal variate from state s by the ziggurat method; returns (z, s').
+
+    256 layers, 53-bit abscissa; one 64-bit draw (bits 0-7: layer, bit 8:
+    sign, bits 11-63: abscissa) is accepted 98.8 % of the time, otherwise
+    a wedge test or the tail (x > R = 3.654, Marsaglia's exponential
+    rejection) draws more.  The number of draws varies but is a
+    deterministic function of the stream.
     """
     while True:
-        s = state[i] + _GAMMA
-        state[i] = s
+        s = s + _GAMMA
         z = _mix64(s)
         idx = np.intp(z & _LOW8)
         neg = (z >> _S8) & _ONE
         rabs = z >> _S11
         x = float(rabs) * _ZIG_W[idx]
         if rabs < _ZIG_K[idx]:
-            return -x if neg else x
+            return (-x if neg else x), s
         if idx == 0:
             while True:
-                xx = -math.log(next_uniform(state, i)) / _ZIG_R
-                yy = -math.log(next_uniform(state, i))
+                u1, s = uniform_s(s)
+                u2, s = uniform_s(s)
+                xx = -math.log(u1) / _ZIG_R
+                yy = -math.log(u2)
                 if yy + yy > xx * xx:
-                    return -(_ZIG_R + xx) if neg else _ZIG_R + xx
-        y = _ZIG_F[idx] + next_uniform(state, i) * (_ZIG_F[idx + 1] - _ZIG_F[idx])
-        if y < math.exp(-0.5 * x * x):
-            return -x if neg else x
+                    return (-(_ZIG_R + xx) if neg else _ZIG_R + xx), s
+        else:
+            u, s = uniform_s(s)
+            y = _ZIG_F[idx] + u * (_ZIG_F[idx + 1] - _ZIG_F[idx])
+            if y < math.exp(-0.5 * x * x):
+                return (-x if neg else x), s
 
 
-@numba.njit(cache=True, fastmath=False)
-def normal_pair(state: np.ndarray, i: int) -> tuple[float, float]:
-    """Two independent standard normal variates from stream ``i``.
+@numba.njit(cache=True, fastmath=False, inline="always")
+def normal_pair_s(s: np.uint64) -> tuple:
+    """Two independent standard normals from state s; returns (z1, z2, s')."""
+    z1, s = normal_s(s)
+    z2, s = normal_s(s)
+    return z1, z2, s
 
-    Two ``standard_normal`` (ziggurat) draws: about 3x faster than Box-Muller
-    (see ``normal_pair_box_muller``, kept as the reference).  Updates
-    ``state[i]`` in place.
+
+# ----------------------------------------------------------------------------------------------
+# array-state draws (convenience; same numbers)
+# ----------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def next_uniform(state: np.ndarray, i: int) -> float:
+    """Next uniform variate in (0, 1) of stream ``i``; advances ``state[i]`` (uint64 (N,))."""
+    u, state[i] = uniform_s(state[i])
+    return u
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def standard_normal(state: np.ndarray, i: int) -> float:
+    """One standard normal variate (ziggurat) of stream ``i``; advances ``state[i]``."""
+    z, state[i] = normal_s(state[i])
+    return z
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def normal_pair(state: np.ndarray, i: int) -> tuple:
+    """Two independent standard normal variates of stream ``i``; advances ``state[i]``.
+
+    Two ziggurat draws (``normal_pair_s``): ~9 ns for the pair, 3x faster than
+    Box-Muller (``normal_pair_box_muller``, kept as the reference).
     """
-    z1 = standard_normal(state, i)
-    z2 = standard_normal(state, i)
+    z1, z2, state[i] = normal_pair_s(state[i])
     return z1, z2
 
 
 @numba.njit(cache=True, fastmath=False)
-def normal_pair_box_muller(state: np.ndarray, i: int) -> tuple[float, float]:
-    """Two independent standard normals from stream ``i`` by Box-Muller (reference).
+def normal_pair_box_muller(state: np.ndarray, i: int) -> tuple:
+    """Two independent standard normals of stream ``i`` by Box-Muller (reference).
 
     Box & Muller, Ann. Math. Stat. 29:610 (1958).  Consumes exactly two
     uniforms; |z| <= sqrt(2 * 54 ln 2) = 8.65 since u >= 2^-54.
@@ -211,20 +260,24 @@ def normal_pair_box_muller(state: np.ndarray, i: int) -> tuple[float, float]:
 
 @numba.njit(cache=True, fastmath=False)
 def uniforms(state: np.ndarray, i: int, n: int) -> np.ndarray:
-    """(n,) float64 uniforms in (0, 1) from stream ``i`` (set-up/tests; allocates)."""
+    """(n,) float64 uniforms in (0, 1) of stream ``i`` (set-up/tests; allocates)."""
     out = np.empty(n)
+    s = state[i]
     for k in range(n):
-        out[k] = next_uniform(state, i)
+        out[k], s = uniform_s(s)
+    state[i] = s
     return out
 
 
 @numba.njit(cache=True, fastmath=False)
 def normals(state: np.ndarray, i: int, n: int) -> np.ndarray:
-    """(n,) float64 standard normals from stream ``i`` (set-up/tests; allocates).
+    """(n,) float64 standard normals of stream ``i`` (set-up/tests; allocates).
 
-    Same numbers as n successive ``standard_normal`` calls.
+    The same numbers as n successive ``standard_normal(state, i)`` calls.
     """
     out = np.empty(n)
+    s = state[i]
     for k in range(n):
-        out[k] = standard_normal(state, i)
+        out[k], s = normal_s(s)
+    state[i] = s
     return out

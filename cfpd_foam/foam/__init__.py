@@ -126,13 +126,19 @@ def tetmesh_from_case(fc: FoamCase) -> TetMesh:
 
 
 def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``)."""
-    out = []
-    for field, cells in (("U", fc.U.cells), ("grad(U)", fc.gradU.cells.reshape(-1, 9))):
-        vals, dirichlet, pri = boundary_face_values(fc, field, mesh.bface_patch, mesh.bface_tet)
-        out.append(vertex_values(mesh.points, mesh.tets, cells, mesh.bfaces, vals, dirichlet,
-                                 pri))
-    return out[0], out[1].reshape(-1, 3, 3)
+    """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``).
+
+    grad U is reconstructed first (linear weighted least squares); U then uses it and the
+    cell gradients for the curvature-corrected (trapezoidal Taylor) samples.
+    """
+    gcells = fc.gradU.cells.reshape(-1, 9)
+    gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", mesh.bface_patch, mesh.bface_tet)
+    G = vertex_values(mesh.points, mesh.tets, gcells, mesh.bfaces, gvals, gdir, gpri)
+    uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, mesh.bface_tet)
+    U = vertex_values(mesh.points, mesh.tets, fc.U.cells, mesh.bfaces, uvals, udir, upri,
+                      cell_grad=gcells.reshape(-1, 3, 3), bface_grad=gvals.reshape(-1, 3, 3),
+                      vert_grad=G.reshape(-1, 3, 3))
+    return U, G.reshape(-1, 3, 3)
 
 
 def load_case(case_dir: str | Path, time: str | float | None = None,

@@ -140,6 +140,12 @@ def select_time(case_dir: str | Path, time: str | float | None = None) -> str:
                 f"{case_dir}: no time directory holds a U field (times: {times or 'none'}). "
                 f"Solve the flow first (the case's Allrun).{hint}"
             )
+        if [t for t in with_u if float(t) != 0.0] == [] and with_u:
+            raise FoamCaseError(
+                f"{case_dir}: only the initial conditions (time {with_u[0]}) hold U; the flow "
+                "has not been solved. Run the solver (the case's Allrun), or pass --time 0 "
+                "to track in the initial field."
+            )
         return with_u[-1]
     for t in times:
         if abs(float(t) - float(time)) <= 1e-12 * max(1.0, abs(float(time))):
@@ -171,6 +177,10 @@ def _read_faces(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
     data = f[None]
+    if (isinstance(data, tuple) and len(data) == 2 and isinstance(data[0], np.ndarray)
+            and str(f.class_) == "faceCompactList"):
+        # binary faceCompactList: (offsets (F+1,), flat point labels)
+        return np.asarray(data[0], dtype=np.int64), np.asarray(data[1], dtype=np.int64)
     if isinstance(data, np.ndarray) and data.ndim == 2:
         n, k = data.shape
         return np.arange(0, n * k + 1, k, dtype=np.int64), data.astype(np.int64).ravel()

@@ -47,6 +47,9 @@ def vertex_values(
     bface_values: np.ndarray,
     bface_dirichlet: np.ndarray,
     bface_priority: np.ndarray,
+    cell_grad: np.ndarray | None = None,
+    bface_grad: np.ndarray | None = None,
+    vert_grad: np.ndarray | None = None,
 ) -> np.ndarray:
     """Vertex values of a cell-centred field (see the module docstring for the scheme).
 
@@ -59,6 +62,12 @@ def vertex_values(
         bface_dirichlet: (B,) bool, the face's value is imposed.
         bface_priority: (B,) int, among Dirichlet faces at one vertex only those of the
             highest priority count (2 for wall patches, 1 otherwise).
+        cell_grad, bface_grad, vert_grad: optional gradients of the field, (C, K, 3),
+            (B, K, 3) and (P, K, 3) (d f_k / d x_j) at cells, boundary faces and vertices.
+            When given, each sample is first carried to the vertex with the trapezoidal
+            Taylor step f + (g_sample + g_vertex)/2 . (x_v - x_sample), which is exact for
+            quadratic fields, before the fit (removes the O(h^2) curvature bias of the
+            plain linear fit, e.g. 2 % of the centre speed in a coarse Poiseuille pipe).
 
     Returns:
         (P, K) vertex values.
@@ -82,6 +91,16 @@ def vertex_values(
     sv = np.concatenate(sv)
     dx = np.concatenate(sx) - points[sv]
     fv = np.concatenate(sf)
+    if cell_grad is not None:
+        gs = [np.repeat(cell_grad.reshape(-1, k, 3), 4, axis=0)]
+        if soft.any():
+            gs.append(np.repeat(bface_grad.reshape(-1, k, 3)[soft], 3, axis=0))
+        gs = np.concatenate(gs)
+        gm = 0.5 * (gs + vert_grad.reshape(-1, k, 3)[sv])
+        fv = fv - np.einsum("nkj,nj->nk", gm, dx)   # dx = x_sample - x_v
+        dx_fit = np.zeros_like(dx)
+    else:
+        dx_fit = dx
     d2 = np.einsum("ij,ij->i", dx, dx)
     w = 1.0 / np.maximum(d2, 1e-300)
 
@@ -91,7 +110,7 @@ def vertex_values(
     h = np.where(h > 0, h, 1.0)
     basis = np.empty((sv.size, 4))
     basis[:, 0] = 1.0
-    basis[:, 1:] = dx / h[sv, None]
+    basis[:, 1:] = dx_fit / h[sv, None]
     A = np.zeros((n_pts, 4, 4))
     for i in range(4):
         for j in range(i, 4):

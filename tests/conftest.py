@@ -1,0 +1,69 @@
+"""Shared fixtures: the bundled OpenFOAM cases, solved once (their Allrun) if needed."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = ROOT / "foam_cases"
+
+
+def is_solved(case: Path) -> bool:
+    """True when the case has a mesh and a time > 0 holding U and grad(U)."""
+    from cfpd_foam.foam.case import list_times
+
+    if not (case / "constant" / "polyMesh" / "owner").exists() and not (
+        case / "constant" / "polyMesh" / "owner.gz"
+    ).exists():
+        return False
+    for t in reversed(list_times(case)):
+        if float(t) > 0 and any((case / t / n).exists() for n in ("grad(U)", "grad(U).gz")):
+            return True
+    return False
+
+
+def solve(case: Path, *args: str) -> Path:
+    """Run the case's Allrun (with args) and fail the test with its log if it fails."""
+    if shutil.which("gmsh") is None or not Path("/usr/share/openfoam/etc/bashrc").exists():
+        pytest.fail("gmsh and Debian's openfoam are needed: run .ci/run (it installs them)")
+    res = subprocess.run(["bash", str(case / "Allrun"), *args], cwd=case, capture_output=True,
+                         text=True)
+    if res.returncode != 0:
+        pytest.fail(f"{case}/Allrun failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
+    return case
+
+
+def solved_case(name: str) -> Path:
+    """The bundled case ``name``, solved at its default (coarse) resolution."""
+    case = CASES / name
+    if not is_solved(case):
+        solve(case)
+    return case
+
+
+@pytest.fixture(scope="session")
+def pipe_case() -> Path:
+    return solved_case("pipe")
+
+
+@pytest.fixture(scope="session")
+def channel_case() -> Path:
+    return solved_case("channel")
+
+
+@pytest.fixture(scope="session")
+def pipe_loaded(pipe_case):
+    from cfpd_foam.foam import load_case
+
+    return load_case(pipe_case)
+
+
+@pytest.fixture(scope="session")
+def channel_loaded(channel_case):
+    from cfpd_foam.foam import load_case
+
+    return load_case(channel_case)

@@ -1,0 +1,171 @@
+"""The OpenFOAM case reader, tet topology and vertex values (cfpd_foam/foam/)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfpd_foam.foam import FoamCaseError, load_case, read_case
+from cfpd_foam.foam.case import list_times, select_time
+from cfpd_foam.foam.vertex_values import vertex_values
+from cfpd_foam.meshgen import box_mesh
+
+
+def copy_case(src: Path, dst: Path) -> Path:
+    """Copy a solved case (system, constant, 0 and the latest time) without caches."""
+    dst.mkdir()
+    for d in ("system", "constant", "0", list_times(src)[-1]):
+        shutil.copytree(src / d, dst / d, ignore=shutil.ignore_patterns(".cfpd_cache"))
+    return dst
+
+
+# ---------------------------------------------------------------- vertex values
+def test_vertex_values_exact_for_linear_fields_and_dirichlet_priority():
+    mesh = box_mesh((6, 5, 4), patch_types=("patch", "patch", "wall", "wall", "wall", "wall"))
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(3, 3))
+    b = rng.normal(size=3)
+    cell_vals = mesh.centroids @ A.T + b
+    fc = mesh.bface_xyz.reshape(-1, 3, 3).mean(axis=1)
+    face_vals = fc @ A.T + b
+    none = np.zeros(len(fc), dtype=bool)
+    out = vertex_values(mesh.points, mesh.tets, cell_vals, mesh.bfaces, face_vals, none,
+                        np.ones(len(fc), int))
+    exact = mesh.points @ A.T + b
+    # weighted least squares reproduces a linear field (up to the tiny Tikhonov bias)
+    np.testing.assert_allclose(out, exact, atol=1e-4 * np.abs(exact).max())
+    interior = np.all((mesh.points > 1e-9) & (mesh.points < 1 - 1e-9), axis=1)
+    np.testing.assert_allclose(out[interior], exact[interior], atol=1e-9)
+    # Dirichlet: walls (priority 2) impose zero, the inlet (priority 1) a uniform value
+    wall = np.isin(mesh.bface_patch, [2, 3, 4, 5])
+    inlet = mesh.bface_patch == 0
+    vals = face_vals.copy()
+    vals[wall] = 0.0
+    vals[inlet] = [1.0, 0.0, 0.0]
+    pri = np.where(wall, 2, 1)
+    out = vertex_values(mesh.points, mesh.tets, cell_vals, mesh.bfaces, vals, wall | inlet, pri)
+    wv = np.unique(mesh.bfaces[wall])
+    assert np.all(out[wv] == 0.0)        # exactly zero, including the inlet rim
+    iv = np.setdiff1d(np.unique(mesh.bfaces[inlet]), wv)
+    np.testing.assert_array_equal(out[iv], np.tile([1.0, 0.0, 0.0], (iv.size, 1)))
+
+
+# ---------------------------------------------------------------- real case
+@pytest.mark.slow
+def test_read_pipe(pipe_case):
+    fc = read_case(pipe_case)
+    assert fc.n_cells > 10000
+    names = [p.name for p in fc.patches]
+    assert set(names) == {"inlet", "outlet", "walls"}
+    types = {p.name: p.type for p in fc.patches}
+    assert types["walls"] == "wall"
+    assert fc.U.cells.shape == (fc.n_cells, 3)
+    assert fc.gradU.cells.shape == (fc.n_cells, 3, 3)
+    # velocity gradient convention: dUx/dr dominates, i.e. G[0, 1] and G[0, 2], not G[1, 0]
+    G = fc.gradU.cells
+    assert np.abs(G[:, 0, 1]).mean() > 10 * np.abs(G[:, 1, 0]).mean()
+
+
+@pytest.mark.slow
+def test_load_case_builds_consistent_tetmesh(pipe_case):
+    lc = load_case(pipe_case, use_cache=False)
+    m = lc.mesh
+    assert np.all(m.volume > 0)
+    # the patches' face areas: inlet and outlet discs of radius ~R
+    x = m.bface_xyz.reshape(-1, 3, 3)
+    area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
+    a_in = area[m.bface_patch == m.patch_index("inlet")].sum()
+    assert a_in == pytest.approx(np.pi * 0.5e-3**2, rel=0.01)
+    # internal faces are shared by exactly two tets and symmetric
+    nb = m.neighbours
+    c, k = np.nonzero(nb >= 0)
+    assert np.all(np.any(nb[nb[c, k]] == c[:, None], axis=1))
+    # the boundary faces listed once each
+    assert (nb < 0).sum() == m.bfaces.shape[0]
+    # a cached load gives identical arrays
+    lc2 = load_case(pipe_case)
+    lc3 = load_case(pipe_case)
+    assert lc3.from_cache
+    np.testing.assert_array_equal(lc2.mesh.geo, lc3.mesh.geo)
+    np.testing.assert_array_equal(lc2.U_vert, lc3.U_vert)
+
+
+@pytest.mark.slow
+def test_channel_ascii_compressed(channel_case):
+    t = select_time(channel_case)
+    assert (channel_case / t / "U.gz").exists() or (channel_case / t / "U").exists()
+    lc = load_case(channel_case, use_cache=False)
+    walls = lc.mesh.patch_index("walls")
+    wv = np.unique(lc.mesh.bfaces[lc.mesh.bface_patch == walls])
+    assert np.all(lc.U_vert[wv] == 0.0)
+
+
+# ---------------------------------------------------------------- errors
+def test_not_a_case(tmp_path):
+    with pytest.raises(FoamCaseError, match="not an OpenFOAM case"):
+        read_case(tmp_path)
+    with pytest.raises(FoamCaseError, match="no such directory"):
+        read_case(tmp_path / "nope")
+
+
+@pytest.mark.slow
+def test_errors_on_a_real_case(pipe_case, tmp_path):
+    case = copy_case(pipe_case, tmp_path / "c")
+    t = list_times(case)[-1]
+    with pytest.raises(FoamCaseError, match=r"time 123 not found.*times"):
+        read_case(case, time=123)
+    for f in case.glob(f"{t}/grad(U)*"):
+        f.unlink()
+    with pytest.raises(FoamCaseError, match=r"grad\(U\).*postProcess -func 'grad\(U\)'"):
+        read_case(case)
+    for f in case.glob(f"{t}/U*"):
+        f.unlink()
+    # only the initial conditions hold U
+    with pytest.raises(FoamCaseError, match="only the initial conditions"):
+        read_case(case)
+    for f in case.glob("0/U*"):
+        f.unlink()
+    with pytest.raises(FoamCaseError, match="no time directory holds a U field"):
+        read_case(case)
+
+
+@pytest.mark.slow
+def test_decomposed_not_reconstructed(pipe_case, tmp_path):
+    case = copy_case(pipe_case, tmp_path / "c")
+    (case / "processor0" / "constant").mkdir(parents=True)
+    shutil.move(case / "constant" / "polyMesh", case / "processor0" / "constant" / "polyMesh")
+    with pytest.raises(FoamCaseError, match="reconstructPar"):
+        read_case(case)
+
+
+def _hex_case(root: Path) -> Path:
+    """A one-hex polyMesh with U and grad(U), written by hand."""
+    pm = root / "constant" / "polyMesh"
+    pm.mkdir(parents=True)
+    (root / "system").mkdir()
+    (root / "1").mkdir()
+    hdr = "FoamFile {{ version 2.0; format ascii; class {cls}; object {obj}; }}\n"
+    (root / "system" / "controlDict").write_text(hdr.format(cls="dictionary", obj="controlDict")
+                                                 + "application icoFoam;\n")
+    pts = "8 ( (0 0 0) (1 0 0) (1 1 0) (0 1 0) (0 0 1) (1 0 1) (1 1 1) (0 1 1) )\n"
+    (pm / "points").write_text(hdr.format(cls="vectorField", obj="points") + pts)
+    faces = "6 ( 4(0 3 2 1) 4(4 5 6 7) 4(0 1 5 4) 4(2 3 7 6) 4(0 4 7 3) 4(1 2 6 5) )\n"
+    (pm / "faces").write_text(hdr.format(cls="faceList", obj="faces") + faces)
+    (pm / "owner").write_text(hdr.format(cls="labelList", obj="owner") + "6 (0 0 0 0 0 0)\n")
+    (pm / "neighbour").write_text(hdr.format(cls="labelList", obj="neighbour") + "0 ()\n")
+    (pm / "boundary").write_text(hdr.format(cls="polyBoundaryMesh", obj="boundary")
+                                 + "1 ( walls { type wall; nFaces 6; startFace 0; } )\n")
+    (root / "1" / "U").write_text(
+        hdr.format(cls="volVectorField", obj="U")
+        + "dimensions [0 1 -1 0 0 0 0]; internalField uniform (0 0 0);\n"
+        + "boundaryField { walls { type noSlip; } }\n")
+    return root
+
+
+def test_not_tetrahedral(tmp_path):
+    case = _hex_case(tmp_path / "hex")
+    with pytest.raises(FoamCaseError, match=r"not purely tetrahedral \(1 hexahedra of 1 cells\)"):
+        read_case(case)

@@ -1,0 +1,291 @@
+"""Tests of cfpd_foam.io: run folders, track recorder, VTK, HDF5 and summary."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfpd_foam.config import ConfigError
+from cfpd_foam.io import hdf5, rundir, summary, trajectory, vtk
+from cfpd_foam.particles import ACTIVE, DEPOSITED, ESCAPED, ParticleSet, make_particles
+
+PATCHES = ["inlet", "outlet", "wall"]
+INLET, OUTLET, WALL = 0, 1, 2
+T_OUT = np.round(np.arange(11) * 0.1, 12)  # output times 0, 0.1, ..., 1.0 [s]
+
+# scripted fates: particle -> (time [s], fate, patch)
+EVENTS = {1: (0.25, DEPOSITED, WALL), 2: (0.55, ESCAPED, OUTLET), 4: (0.95, ESCAPED, OUTLET)}
+
+
+def particles(n: int = 5) -> ParticleSet:
+    r = np.zeros((n, 3))
+    r[:, 1] = np.arange(n) * 1e-4
+    return make_particles(r, a=np.linspace(0.5e-6, 1.5e-6, n), rho=1000.0,
+                          cell=np.arange(n), v=np.tile([1e-3, 0, 0], (n, 1)), seed=3)
+
+
+def run(n: int = 5, index=None, call_mark_fates: bool = True
+        ) -> tuple[trajectory.Trajectory, ParticleSet, np.ndarray]:
+    """March particles along x at 1 mm/s in steps of 0.05 s; fates as in EVENTS.
+
+    Returns (trajectory, final particles, r0)."""
+    p = particles(n)
+    r0 = p.r.copy()
+    traj = trajectory.new_trajectory(p.n, len(T_OUT), index=index)
+    trajectory.record(traj, 0, 0.0, p)
+    k = 1
+    for step in range(1, 21):
+        t = step * 0.05
+        act = p.fate == ACTIVE
+        p.r[act] = r0[act] + p.v[act] * t
+        for i, (tf, fate, patch) in EVENTS.items():
+            if p.fate[i] == ACTIVE and tf <= t + 1e-12:
+                p.fate[i], p.patch[i], p.t_fate[i] = fate, patch, tf
+                p.r[i] = r0[i] + p.v[i] * tf  # left at the fate point
+        if call_mark_fates:
+            trajectory.mark_fates(traj, p)
+        if step % 2 == 0:
+            trajectory.record(traj, k, T_OUT[k], p)
+            k += 1
+    return traj, p, r0
+
+
+# --------------------------------------------------------------------------- run folders
+
+
+def test_run_dir_numbering(tmp_path):
+    d1 = rundir.new_run_dir(tmp_path)
+    d2 = rundir.new_run_dir(tmp_path)
+    assert d1 == tmp_path / "postProcessing" / "cfpd" / "run_001" and d1.is_dir()
+    assert d2.name == "run_002" and (d2 / rundir.MARKER).is_file()
+    (tmp_path / "postProcessing" / "cfpd" / "run_007").mkdir()
+    (tmp_path / "postProcessing" / "cfpd" / "other").mkdir()
+    assert rundir.next_run_name(tmp_path) == "run_008"
+    assert rundir.new_run_dir(tmp_path).name == "run_008"
+
+
+def test_run_dir_named_and_refusal(tmp_path):
+    d = rundir.new_run_dir(tmp_path, "trial")
+    (d / "tracks.vtp").write_text("old")
+    with pytest.raises(ConfigError) as e:
+        rundir.new_run_dir(tmp_path, "trial")
+    assert "exists already" in str(e.value) and "trial" in str(e.value)
+    assert (d / "tracks.vtp").read_text() == "old"  # untouched
+    d2 = rundir.new_run_dir(tmp_path, "trial", overwrite=True)
+    assert d2 == d and not (d / "tracks.vtp").exists() and (d / rundir.MARKER).is_file()
+
+
+def test_run_dir_overwrite_refuses_foreign_folder(tmp_path):
+    foreign = tmp_path / "postProcessing" / "cfpd" / "mine"
+    foreign.mkdir(parents=True)
+    (foreign / "keep.txt").write_text("x")
+    with pytest.raises(ConfigError, match="not made by cfpd_foam"):
+        rundir.new_run_dir(tmp_path, "mine", overwrite=True)
+    assert (foreign / "keep.txt").is_file()
+
+
+@pytest.mark.parametrize("name", ["", "a/b", "..", ".hidden", " x"])
+def test_run_dir_bad_names(tmp_path, name):
+    with pytest.raises(ConfigError, match="plain folder name"):
+        rundir.new_run_dir(tmp_path, name)
+
+
+def test_run_dir_missing_case(tmp_path):
+    with pytest.raises(ConfigError, match="case directory not found"):
+        rundir.new_run_dir(tmp_path / "nope")
+
+
+# --------------------------------------------------------------------------- trajectory
+
+
+def test_trajectory_records_and_fate_points():
+    traj, p, r0 = run()
+    assert traj.k == 11 and np.allclose(traj.times, T_OUT)
+    assert traj.r.dtype == np.float32 and traj.r.shape == (11, 5, 3)
+    assert traj.fate.dtype == np.int8 and traj.fate.shape == (11, 5)
+    assert traj.fate[2, 1] == ACTIVE and traj.fate[3, 1] == DEPOSITED
+    assert np.array_equal(traj.ids, p.id)
+    assert traj.final_t[1] == 0.25 and traj.final_t[2] == 0.55
+    assert np.isnan(traj.final_t[[0, 3]]).all()
+    assert np.allclose(traj.final_r[1], r0[1] + [0.25e-3, 0, 0])
+    t, r, v = trajectory.track_points(traj, 1)
+    assert np.allclose(t, [0, 0.1, 0.2, 0.25]) and np.allclose(r[-1], traj.final_r[1])
+    counts, times, rr, vv = trajectory.all_track_points(traj)
+    assert counts.tolist() == [11, 4, 7, 11, 11]
+    assert times.shape == (44,) and rr.shape == (44, 3) and vv.shape == (44, 3)
+    # positions at an output time: fated particles sit at their fate point
+    assert np.allclose(trajectory.positions_at(traj, 10)[1], traj.final_r[1])
+
+
+def test_record_alone_marks_fates():
+    traj, p, _ = run(call_mark_fates=False)
+    assert traj.final_t[1] == 0.25 and np.allclose(traj.final_r[1], p.r[1])
+
+
+def test_track_subset():
+    idx = trajectory.track_selection(5, 2)
+    assert idx.tolist() == [0, 4]
+    assert trajectory.track_selection(3, 10).tolist() == [0, 1, 2]
+    assert trajectory.track_selection(1000, 7).size == 7
+    traj, p, _ = run(index=idx)
+    assert traj.r.shape == (11, 2, 3) and traj.ids.tolist() == [0, 4]
+    assert traj.final_t[1] == 0.95
+
+
+def test_record_errors():
+    p = particles()
+    traj = trajectory.new_trajectory(p.n, 2)
+    with pytest.raises(IndexError):
+        trajectory.record(traj, 1, 0.0, p)
+    trajectory.record(traj, 0, 0.0, p)
+    trajectory.record(traj, 1, 0.1, p)
+    with pytest.raises(IndexError):
+        trajectory.record(traj, 2, 0.2, p)
+    assert trajectory.n_outputs(1.0, 0.1) == 12  # 0, 0.1, .., 1.0 and a final one
+    assert trajectory.n_outputs(1.5, 0.1, start=0.5) == 12
+
+
+# --------------------------------------------------------------------------- VTK
+
+
+def test_tracks_vtp_round_trip(tmp_path):
+    import pyvista as pv
+
+    traj, p, _ = run()
+    path = vtk.write_tracks(tmp_path / "tracks.vtp", traj, p, PATCHES)
+    assert b'format="appended"' in path.read_bytes()[:4000]
+    m = pv.read(path)
+    assert m.n_lines == 5 and m.n_cells == 5
+    lines = m.lines
+    counts, i = [], 0
+    while i < len(lines):
+        counts.append(int(lines[i]))
+        i += lines[i] + 1
+    assert counts == [11, 4, 7, 11, 11]
+    assert m.cell_data["fate"].tolist() == [ACTIVE, DEPOSITED, ESCAPED, ACTIVE, ESCAPED]
+    assert m.cell_data["patch"].tolist() == [-1, WALL, OUTLET, -1, OUTLET]
+    assert m.cell_data["id"].tolist() == p.id.tolist()
+    assert np.allclose(m.cell_data["diameter"], 2 * p.a)
+    assert list(m.field_data["patch_names"]) == PATCHES
+    # the deposited particle's line ends at its fate point, at its fate time
+    last = lines[1 + 11 + 1 + 3]  # index of line 1's last point
+    assert np.allclose(m.points[last], traj.final_r[1])
+    assert m.point_data["time"][last] == pytest.approx(0.25)
+    assert m.point_data["velocity"].shape == (44, 3)
+    assert np.allclose(m.point_data["speed"], 1e-3)
+
+
+def test_positions_series_round_trip(tmp_path):
+    import pyvista as pv
+
+    traj, p, _ = run()
+    pvd = vtk.write_positions_series(tmp_path, traj, p)
+    assert pvd == tmp_path / "positions.pvd"
+    ds = ET.parse(pvd).getroot().findall("./Collection/DataSet")
+    assert len(ds) == 11
+    assert np.allclose([float(d.get("timestep")) for d in ds], T_OUT)
+    frame = pv.read(tmp_path / ds[5].get("file"))
+    assert frame.n_points == 5
+    assert frame.point_data["id"].tolist() == p.id.tolist()
+    assert frame.point_data["fate"].tolist() == [0, 1, 0, 0, 0]  # t = 0.5
+    assert np.allclose(frame.point_data["diameter"], 2 * p.a)
+    assert np.allclose(frame.points[1], traj.final_r[1], atol=1e-12)
+    assert np.allclose(frame.point_data["velocity"][1], 0.0)
+    assert np.allclose(frame.point_data["velocity"][0], [1e-3, 0, 0])
+    # a pvd reader gives the time steps
+    reader = pv.get_reader(pvd)
+    assert len(reader.time_values) == 11
+
+
+# --------------------------------------------------------------------------- HDF5
+
+
+def test_hdf5_round_trip(tmp_path):
+    import h5py
+
+    traj, p, _ = run()
+    meta = {"name": "run_001", "seed": 3, "config": {"deltaT": 0.05}, "n": np.int64(5)}
+    path = hdf5.write_hdf5(tmp_path / "tracks.h5", traj, p, meta, patch_names=PATCHES)
+    with h5py.File(path) as f:
+        assert f["time"].shape == (11,) and f["time"].attrs["units"] == "s"
+        assert f["r"].shape == (11, 5, 3) and f["r"].dtype == np.float32
+        assert f["r"].compression == "gzip" and f["r"].chunks is not None
+        assert f["fate"].dtype == np.int8
+        np.testing.assert_array_equal(f["r"][()], traj.r)
+        np.testing.assert_array_equal(f["fate"][()], traj.fate)
+        for name in ("id", "a", "rho", "m", "fate", "patch", "t_fate", "final_r"):
+            assert name in f["particles"]
+        assert f["particles/a"].attrs["units"] == "m"
+        np.testing.assert_array_equal(f["particles/t_fate"][()], p.t_fate)
+        assert np.allclose(f["particles/final_r"][1], traj.final_r[1])
+        assert [s.decode() for s in f["patch_names"][()]] == PATCHES
+        assert f.attrs["name"] == "run_001" and f.attrs["seed"] == 3
+    assert hdf5.read_meta(path) == {"name": "run_001", "seed": 3, "config": {"deltaT": 0.05},
+                                    "n": 5}
+    state = hdf5.read_state(path)
+    for fld in fields(ParticleSet):
+        a, b = getattr(state, fld.name), getattr(p, fld.name)
+        assert a.dtype == b.dtype and a.shape == b.shape, fld.name
+        np.testing.assert_array_equal(a, b, err_msg=fld.name)
+
+
+def test_hdf5_empty_set(tmp_path):
+    p = particles(0)
+    traj = trajectory.new_trajectory(0, 3)
+    trajectory.record(traj, 0, 0.0, p)
+    path = hdf5.write_hdf5(tmp_path / "e.h5", traj, p, {})
+    assert hdf5.read_state(path).n == 0
+
+
+# --------------------------------------------------------------------------- summary
+
+
+def test_summary_counts_and_times(tmp_path):
+    _, p, _ = run()
+    s = summary.summarize(p, PATCHES, {"name": "run_001", "wall_time_s": 1.5})
+    assert s["injected"] == 5 and s["active"] == 2
+    assert s["deposited"] == {"total": 1, "fraction": 0.2, "per_patch": {"wall": 1}}
+    assert s["escaped"]["total"] == 2 and s["escaped"]["per_patch"] == {"outlet": 2}
+    t = s["transit_time"]["outlet"]
+    assert t["count"] == 2 and t["mean"] == pytest.approx(0.75)
+    assert t["median"] == pytest.approx(0.75) and t["min"] == pytest.approx(0.55)
+    assert s["deposition_time"]["wall"]["mean"] == pytest.approx(0.25)
+    assert s["name"] == "run_001"
+    path = summary.write_summary(tmp_path / "summary.json", s)
+    assert json.loads(path.read_text()) == s
+    text = summary.format_summary(s)
+    assert "injected 5 = active 2 + deposited 1 + escaped 2  ok" in text
+    assert "outlet" in text and "wall" in text and "0.75" in text and "run_001" in text
+
+
+def test_summary_empty():
+    s = summary.summarize(particles(0), PATCHES, {})
+    assert s["injected"] == 0 and s["escaped"]["fraction"] == 0.0
+    assert "injected 0" in summary.format_summary(s)
+
+
+def test_summary_bookkeeping_errors():
+    _, p, _ = run()
+    p.fate[0] = 7
+    with pytest.raises(AssertionError, match="injected 5 != active"):
+        summary.summarize(p, PATCHES, {})
+    _, p, _ = run()
+    p.patch[1] = 9
+    with pytest.raises(AssertionError, match="no valid patch index"):
+        summary.summarize(p, PATCHES, {})
+    _, p, _ = run()
+    with pytest.raises(ValueError, match="overwrite"):
+        summary.summarize(p, PATCHES, {"injected": 3})
+
+
+def test_io_package_exports():
+    import cfpd_foam.io as io
+
+    for name in io.__all__:
+        assert callable(getattr(io, name)) or isinstance(getattr(io, name), type)
+    assert Path(io.__file__).parent.name == "io"
