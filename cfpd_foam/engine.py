@@ -324,3 +324,49 @@ def empty_stats(n: int) -> np.ndarray:
     """(n, N_STATS) int64 zeroed counters for ``advance``."""
     return np.zeros((n, N_STATS), dtype=np.int64)
 
+
+
+def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: float = 0.0,
+                      kT: float = 0.0, force=None, torque=None, scheme=None,
+                      patch_kind=None, patch_en=None, patch_et=None, wall_ptr=None,
+                      wall_idx=None, faxen: bool = True, rotation: bool = True,
+                      brownian_torque: bool = True, J: float = 0.4, stats=None) -> np.ndarray:
+    """Advance a ParticleSet in place by n_steps of dt [s] (thin wrapper of ``advance``).
+
+    Args:
+        mesh: TetMesh; flow: FrozenFlow; particles: ParticleSet (updated in place).
+        kT: thermal energy [J]; 0 switches the Brownian force and torque off.
+        force, torque: (N, 3) external [N], [N m]; zero if None.
+        scheme: (N,) int8 integrate.SCHEME_*; exact OU if None.
+        patch_kind / patch_en / patch_et: per-patch interaction (default: deposit on
+            ``wall`` patches, escape elsewhere, e = et = 1).
+        wall_ptr, wall_idx: ``mesh.wall_candidates`` lists (built here if None).
+
+    Returns:
+        stats (N, N_STATS) counters.
+    """
+    from .mesh import wall_candidates
+
+    n = particles.n
+    force = np.zeros((n, 3)) if force is None else np.ascontiguousarray(force, float)
+    torque = np.zeros((n, 3)) if torque is None else np.ascontiguousarray(torque, float)
+    scheme = np.zeros(n, np.int8) if scheme is None else np.asarray(scheme, np.int8)
+    npatch = len(mesh.patch_names)
+    if patch_kind is None:
+        patch_kind = np.array([INTERACT_DEPOSIT if t == "wall" else INTERACT_ESCAPE
+                               for t in mesh.patch_types], dtype=np.int8)
+    patch_en = np.ones(npatch) if patch_en is None else np.asarray(patch_en, float)
+    patch_et = np.ones(npatch) if patch_et is None else np.asarray(patch_et, float)
+    if wall_ptr is None:
+        a_max = float(particles.a.max()) if n else 0.0
+        wall_ptr, wall_idx = wall_candidates(mesh, patch_kind != INTERACT_ESCAPE, a_max)
+    stats = empty_stats(n) if stats is None else stats
+    p = particles
+    advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
+            mesh.bface_xyz, wall_ptr, wall_idx, flow.uvt, flow.G_vert, flow.lapU,
+            np.asarray(patch_kind, np.int8), patch_en, patch_et,
+            p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
+            p.a, p.m, p.inertia, force, torque, scheme,
+            flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
+            J, stats)
+    return stats

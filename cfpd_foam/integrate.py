@@ -121,7 +121,7 @@ def _g_pos(x: float) -> float:
     return 2.0 * (x - em1) - em1 * em1
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, error_model="numpy")
 def ou_coefficients(dt: float, tau: float, kT_over_m: float) -> tuple:
     """Coefficients of the exact Ornstein-Uhlenbeck (Ermak-Buckholz) step.
 
@@ -139,7 +139,7 @@ def ou_coefficients(dt: float, tau: float, kT_over_m: float) -> tuple:
         covariances <dr^2>, <dr dv>, <dv^2> of the module docstring, accurate
         to a few ulp for 1e-8 <= x <= 1e8 and beyond (series / expm1, no
         cancellation); kT = 0 gives exact zeros; dt = 0 gives the identity;
-        x = inf (e.g. tau underflow) gives the overdamped limit.
+        x = inf (tau = 0 or underflow) gives the overdamped limit (no exception).
     """
     if dt <= 0.0:
         return 1.0, 0.0, 0.0, 0.0, 0.0
@@ -359,20 +359,21 @@ def _ou_draws(s, c):
     Two per component if the velocity is noisy (s_vr or s_vv != 0), one if only
     the displacement is (overdamped), none if deterministic (kT = 0, tracer).
     """
+    # (a new name for the state: s may arrive typed int64 from Python, see rng.uniform_s)
     if c[3] != 0.0 or c[4] != 0.0:
-        a0, s = normal_s(s)
-        a1, s = normal_s(s)
-        a2, s = normal_s(s)
-        b0, s = normal_s(s)
-        b1, s = normal_s(s)
-        b2, s = normal_s(s)
-        return a0, a1, a2, b0, b1, b2, s
+        a0, w = normal_s(s)
+        a1, w = normal_s(w)
+        a2, w = normal_s(w)
+        b0, w = normal_s(w)
+        b1, w = normal_s(w)
+        b2, w = normal_s(w)
+        return a0, a1, a2, b0, b1, b2, w
     if c[2] != 0.0:
-        a0, s = normal_s(s)
-        a1, s = normal_s(s)
-        a2, s = normal_s(s)
-        return a0, a1, a2, 0.0, 0.0, 0.0, s
-    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, s
+        a0, w = normal_s(s)
+        a1, w = normal_s(w)
+        a2, w = normal_s(w)
+        return a0, a1, a2, 0.0, 0.0, 0.0, w
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.uint64(s)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -406,7 +407,7 @@ def step_translation(
         c: (e1, f1, s_rr, s_vr, s_vv) from ``coefficients`` (precomputed).
     The drift w = u + f mob is held fixed over the step (exact if it is constant).
     """
-    z1x, z1y, z1z, z2x, z2y, z2z, s = _ou_draws(s, c)
+    z1x, z1y, z1z, z2x, z2y, z2z, s_new = _ou_draws(s, c)
     e1, f1, s_rr, s_vr, s_vv = c
     wx = ux + fx * mob
     wy = uy + fy * mob
@@ -421,7 +422,7 @@ def step_translation(
         wx + dx * e1 + s_vr * z1x + s_vv * z2x,
         wy + dy * e1 + s_vr * z1y + s_vv * z2y,
         wz + dz * e1 + s_vr * z1z + s_vv * z2z,
-        s,
+        s_new,
     )
 
 
@@ -516,14 +517,14 @@ def step_free(
     keeps its direction over the step; for rotational diffusion it makes the
     decay rate of <cos theta> too small by about D_r dt / 6 (relative).
     """
-    nrx, nry, nrz, nvx, nvy, nvz, s = step_translation(
+    nrx, nry, nrz, nvx, nvy, nvz, s1 = step_translation(
         s, dt, rx, ry, rz, vx, vy, vz, ux, uy, uz, fx, fy, fz, mob, ct
     )
-    thx, thy, thz, nox, noy, noz, s = step_rotation(
-        s, dt, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz, mob_r, cr
+    thx, thy, thz, nox, noy, noz, s2 = step_rotation(
+        s1, dt, ox, oy, oz, Wx, Wy, Wz, tx, ty, tz, mob_r, cr
     )
     n0, n1, n2, n3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
-    return nrx, nry, nrz, nvx, nvy, nvz, nox, noy, noz, n0, n1, n2, n3, s
+    return nrx, nry, nrz, nvx, nvy, nvz, nox, noy, noz, n0, n1, n2, n3, s2
 
 
 # ----------------------------------------------------------------------------------------------

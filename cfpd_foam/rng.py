@@ -167,9 +167,11 @@ def uniform_s(s: np.uint64) -> tuple:
 
     SplitMix64 ``next()``; the top 53 bits k give u = (k + 1/2) 2^-53, so
     2^-54 <= u <= 1 - 2^-54: never 0 or 1 (safe for log(u), log(1 - u)).
+    (s is cast to uint64 into a new variable: a Python int below 2^63 is typed
+    int64, and numba would unify int64 with uint64 into float64.)
     """
-    s = s + _GAMMA
-    return (float(_mix64(s) >> _S11) + 0.5) * _TWO_M53, s
+    x = np.uint64(s) + _GAMMA
+    return (float(_mix64(x) >> _S11) + 0.5) * _TWO_M53, x
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")
@@ -180,38 +182,39 @@ def normal_s(s: np.uint64) -> tuple:
     sign, bits 11-63: abscissa) is accepted 98.8 % of the time, otherwise
     a wedge test or the tail (x > R = 3.654, Marsaglia's exponential
     rejection) draws more.  The number of draws varies but is a
-    deterministic function of the stream.
+    deterministic function of the stream.  s is cast to uint64 (see uniform_s).
     """
+    w = np.uint64(s)
     while True:
-        s = s + _GAMMA
-        z = _mix64(s)
+        w = w + _GAMMA
+        z = _mix64(w)
         idx = np.intp(z & _LOW8)
         neg = (z >> _S8) & _ONE
         rabs = z >> _S11
         x = float(rabs) * _ZIG_W[idx]
         if rabs < _ZIG_K[idx]:
-            return (-x if neg else x), s
+            return (-x if neg else x), w
         if idx == 0:
             while True:
-                u1, s = uniform_s(s)
-                u2, s = uniform_s(s)
+                u1, w = uniform_s(w)
+                u2, w = uniform_s(w)
                 xx = -math.log(u1) / _ZIG_R
                 yy = -math.log(u2)
                 if yy + yy > xx * xx:
-                    return (-(_ZIG_R + xx) if neg else _ZIG_R + xx), s
+                    return (-(_ZIG_R + xx) if neg else _ZIG_R + xx), w
         else:
-            u, s = uniform_s(s)
+            u, w = uniform_s(w)
             y = _ZIG_F[idx] + u * (_ZIG_F[idx + 1] - _ZIG_F[idx])
             if y < math.exp(-0.5 * x * x):
-                return (-x if neg else x), s
+                return (-x if neg else x), w
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")
 def normal_pair_s(s: np.uint64) -> tuple:
     """Two independent standard normals from state s; returns (z1, z2, s')."""
-    z1, s = normal_s(s)
-    z2, s = normal_s(s)
-    return z1, z2, s
+    z1, w = normal_s(s)
+    z2, w = normal_s(w)
+    return z1, z2, w
 
 
 # ----------------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config as cfgmod
-from .engine import advance, empty_stats
+from .engine import advance_particles, empty_stats
 from .flow import FrozenFlow, sample
 from .forces import gravity_buoyancy
 from .foam import LoadedCase
@@ -193,13 +193,11 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
     done, k = 0, 0
     while done < total_steps:
         n = min(per_write, total_steps - done)
-        advance(m.geo, m.neighbours, m.tets, m.bface_patch, m.bface_normal, m.bface_xyz,
-                job.wall_ptr, job.wall_idx, job.flow.uvt, job.flow.G_vert, job.flow.lapU,
-                job.patch_kind, job.patch_en, job.patch_et,
-                p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
-                p.a, p.m, p.inertia, job.force, job.torque, job.scheme,
-                cfg.fluid.mu, job.kT, dt, n, t, cfg.faxen, cfg.rotation,
-                cfg.model == "brownian", cfg.brownian_torque, 0.4, job.stats)
+        advance_particles(m, job.flow, p, dt=dt, n_steps=n, t0=t, kT=job.kT, force=job.force,
+                          torque=job.torque, scheme=job.scheme, patch_kind=job.patch_kind,
+                          patch_en=job.patch_en, patch_et=job.patch_et, wall_ptr=job.wall_ptr,
+                          wall_idx=job.wall_idx, faxen=cfg.faxen, rotation=cfg.rotation,
+                          brownian_torque=cfg.brownian_torque, stats=job.stats)
         done += n
         k += 1
         t = cfg.injection.time + done * dt

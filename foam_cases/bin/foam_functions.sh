@@ -5,7 +5,7 @@
 #
 # Source it from a script that has already cd'ed into its case directory:
 #
-#     cd "${0%/*}" || exit 1
+#     cd "$(dirname "${BASH_SOURCE[0]}")" || exit 1
 #     . ../bin/foam_functions.sh
 #
 # All functions work in the current directory (the case). They stop the

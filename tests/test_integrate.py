@@ -1,0 +1,623 @@
+"""Tests of cfpd_foam.integrate against the theory of the Langevin equation.
+
+Units SI.  Reference particle: a = 0.5 um, rho = 1000 kg/m^3 in water
+(mu = 1e-3 Pa s) at T = 300 K: D = kT/(6 pi mu a) = 4.4e-13 m^2/s,
+tau = 2 rho a^2 / (9 mu) = 5.6e-8 s, D_r = kT/(8 pi mu a^3) = 1.3 rad^2/s.
+
+Statistical checks use 5 standard errors of the estimator (derived in each
+test; seeded, so deterministic); deterministic checks use 1e-12 relative.
+"""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal, getcontext
+
+import numba
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cfpd_foam.integrate import (
+    AUTO_OVERDAMPED_X,
+    SCHEME_EXACT,
+    SCHEME_OVERDAMPED,
+    SCHEME_TRACER,
+    choose_scheme,
+    coefficient_table,
+    coefficients,
+    ou_coefficients,
+    overdamped_coefficients,
+    quat_from_rotvec,
+    quat_mul,
+    quat_rotate_vector,
+    rotate_quat,
+    simulate_free,
+    step_free,
+)
+from cfpd_foam.rng import seed_streams
+
+KT = 1.380649e-23 * 300.0
+MU = 1.0e-3
+A = 0.5e-6
+RHO = 1000.0
+G_ACC = 9.81
+
+
+def sphere(a=A, rho=RHO, mu=MU):
+    """m, I, tau, tau_r, D, D_r of a solid sphere."""
+    m = rho * 4.0 / 3.0 * math.pi * a**3
+    inertia = 0.4 * m * a * a
+    beta = 6.0 * math.pi * mu * a
+    beta_r = 8.0 * math.pi * mu * a**3
+    return m, inertia, m / beta, inertia / beta_r, KT / beta, KT / beta_r
+
+
+def msd_theory(t, D, tau):
+    """3-D MSD of the stationary OU process, 6D [t - tau (1 - e^-t/tau)]."""
+    return 6.0 * D * (t + tau * np.expm1(-t / tau))
+
+
+def g_exact(x):
+    """2x - 3 + 4e^-x - e^-2x, accurately (reference for the tests)."""
+    x = np.asarray(x, dtype=float)
+    em1 = -np.expm1(-x)
+    small = 2.0 / 3.0 * x**3 * (1 - 0.75 * x + 0.35 * x**2 - x**3 / 8 + 31 / 840 * x**4)
+    return np.where(x < 1e-3, small, 2.0 * (x - em1) - em1**2)
+
+
+# ----------------------------------------------------------------------------------------------
+# coefficients
+# ----------------------------------------------------------------------------------------------
+
+
+def _reference_moments(x: float):
+    """<dv^2>, <dr dv>, <dr^2> in units kT/m = tau = 1, and e^-x, 1 - e^-x, to 50 digits."""
+    getcontext().prec = 50
+    X = Decimal(repr(x))
+    e = (-X).exp()
+    e2 = (-2 * X).exp()
+    return (1 - e2), (1 - e) ** 2, 2 * X - 3 + 4 * e - e2, e, 1 - e
+
+
+@pytest.mark.parametrize("x", np.logspace(-8, 8, 33).tolist() + [0.4999, 0.5, 0.5001, 700, 800])
+def test_ou_coefficients_match_high_precision(x):
+    """Cholesky factors reproduce the exact covariances to a few ulp for 1e-8 <= x <= 1e8."""
+    tau, kTm = 2.0e-7, 3.0e-6
+    e1, f1, s_rr, s_vr, s_vv = ou_coefficients(x * tau, tau, kTm)
+    vv, rv, rr, e, em1 = (float(q) for q in _reference_moments(x))
+    rel = 1e-14
+    assert e1 == pytest.approx(e, rel=rel, abs=1e-300)
+    assert f1 == pytest.approx(tau * em1, rel=rel)
+    assert s_rr**2 == pytest.approx(kTm * tau**2 * rr, rel=rel)
+    assert s_rr * s_vr == pytest.approx(kTm * tau * rv, rel=rel)
+    assert s_vr**2 + s_vv**2 == pytest.approx(kTm * vv, rel=rel)
+    assert s_vv >= 0.0
+
+
+def test_coefficients_limits_and_schemes():
+    tau, kTm = 1.0e-7, 2.0e-6
+    # kT = 0: exact zeros, no NaN (no 0/0)
+    for x in (1e-8, 1.0, 1e8):
+        c = ou_coefficients(x * tau, tau, 0.0)
+        assert c[2:] == (0.0, 0.0, 0.0)
+        assert np.all(np.isfinite(c))
+    # dt = 0: identity
+    assert ou_coefficients(0.0, tau, kTm) == (1.0, 0.0, 0.0, 0.0, 0.0)
+    # x -> inf: the overdamped limit, s_rr^2 = 2 D dt (1 - 3/(2x)), v thermalised
+    dt = 1e8 * tau
+    e1, f1, s_rr, s_vr, s_vv = ou_coefficients(dt, tau, kTm)
+    s_r = overdamped_coefficients(dt, tau, kTm)
+    assert s_r == pytest.approx(math.sqrt(2.0 * kTm * tau * dt), rel=1e-15)
+    assert s_rr**2 / s_r**2 == pytest.approx(1.0 - 1.5e-8, rel=1e-14)
+    assert e1 == 0.0 and s_vv == pytest.approx(math.sqrt(kTm * (1 - 1 / (2e8 - 3))), rel=1e-15)
+    e1, f1, s_rr, s_vr, s_vv = ou_coefficients(1.0, 0.0, kTm)  # tau = 0: x = inf
+    assert (e1, f1, s_rr, s_vr) == (0.0, 0.0, 0.0, 0.0)
+    # the common-formula coefficients of the other schemes
+    assert coefficients(SCHEME_EXACT, dt, tau, kTm) == ou_coefficients(dt, tau, kTm)
+    assert coefficients(SCHEME_OVERDAMPED, dt, tau, kTm) == (0.0, 0.0, s_r, 0.0, 0.0)
+    assert coefficients(SCHEME_TRACER, dt, tau, kTm) == (0.0, 0.0, 0.0, 0.0, 0.0)
+    tab = coefficient_table(np.array([0, 1, 2], dtype=np.int8), dt, np.full(3, tau), kTm)
+    assert tab.shape == (3, 5)
+    assert tuple(tab[1]) == (0.0, 0.0, s_r, 0.0, 0.0)
+
+
+def test_choose_scheme_and_validation():
+    tau = np.array([1.0, 1e-2, 1e-3, 1e-4])
+    s = choose_scheme(1.0, tau, "auto")
+    assert s.dtype == np.int8
+    x = 1.0 / tau
+    assert np.array_equal(s == SCHEME_EXACT, x <= AUTO_OVERDAMPED_X)
+    assert np.all(choose_scheme(1.0, tau, "exact") == SCHEME_EXACT)
+    assert np.all(choose_scheme(1.0, tau, "overdamped") == SCHEME_OVERDAMPED)
+    assert np.all(choose_scheme(1.0, tau, "tracer") == SCHEME_TRACER)
+    assert choose_scheme(1.0, 2.0).shape == (1,)
+    with pytest.raises(ValueError, match="one of"):
+        choose_scheme(1.0, tau, "verlet")
+    for bad_dt in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="dt"):
+            choose_scheme(bad_dt, tau)
+    with pytest.raises(ValueError, match="tau"):
+        choose_scheme(1.0, np.array([1.0, -1.0]))
+    with pytest.raises(ValueError, match="scalar"):
+        choose_scheme(np.array([1.0, 2.0]), tau)
+    with pytest.raises(ValueError, match="kT/m"):
+        coefficient_table(np.zeros(2, np.int8), 1.0, np.ones(2), -1.0)
+    with pytest.raises(ValueError, match="scheme ids"):
+        coefficient_table(np.array([5], np.int8), 1.0, np.ones(1), 1.0)
+    with pytest.raises(ValueError, match="tau"):
+        coefficient_table(np.zeros(1, np.int8), 1.0, np.zeros(1), 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# quaternions
+# ----------------------------------------------------------------------------------------------
+
+
+def _scipy_quat(rv):
+    x, y, z, w = Rotation.from_rotvec(rv).as_quat()
+    return np.array([w, x, y, z])
+
+
+def test_quaternion_helpers_against_scipy():
+    rng = np.random.default_rng(1)
+    for scale in (1e-12, 1e-4, 0.05, 0.0999, 0.1001, 1.0, 3.0, 10.0):
+        for _ in range(20):
+            rv = rng.normal(size=3)
+            rv *= scale / np.linalg.norm(rv)
+            q = np.array(quat_from_rotvec(*rv))
+            ref = _scipy_quat(rv)
+            if ref[0] * q[0] < 0:  # same rotation, opposite sign
+                ref = -ref
+            assert np.allclose(q, ref, rtol=0, atol=2e-16)
+            assert abs(np.dot(q, q) - 1.0) < 1e-15
+            v = rng.normal(size=3)
+            assert np.allclose(quat_rotate_vector(*q, *v), Rotation.from_rotvec(rv).apply(v),
+                               rtol=0, atol=1e-15 * np.linalg.norm(v))
+    assert quat_from_rotvec(0.0, 0.0, 0.0) == (1.0, 0.0, 0.0, 0.0)
+    # composition: rotate_quat(q, th) = dq(th) q, i.e. first q then th (lab frame)
+    q0 = _scipy_quat([0.3, -0.2, 0.9])
+    th = np.array([1.1, 0.4, -2.0])
+    q1 = np.array(rotate_quat(*q0, *th))
+    ref = Rotation.from_rotvec(th) * Rotation.from_rotvec([0.3, -0.2, 0.9])
+    x, y, z, w = ref.as_quat()
+    assert np.allclose(q1 * np.sign(q1[0] * w), [w, x, y, z], atol=1e-15)
+    assert np.allclose(quat_mul(*q0, 1.0, 0.0, 0.0, 0.0), q0, atol=0)
+    # back and forth returns the orientation; the norm does not drift
+    q2 = np.array(rotate_quat(*q1, *(-th)))
+    assert np.allclose(q2, q0, atol=1e-15)
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for _ in range(20000):
+        q = np.array(rotate_quat(*q, *rng.normal(scale=0.5, size=3)))
+    assert abs(np.dot(q, q) - 1.0) < 1e-15
+
+
+# ----------------------------------------------------------------------------------------------
+# (a) free diffusion MSD at any dt / tau
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "x, scheme, n_steps, every",
+    [
+        (0.01, "exact", 2000, 100),
+        (1.0, "exact", 300, 15),
+        (100.0, "exact", 100, 5),
+        (1e4, "exact", 40, 2),
+        (1e4, "auto", 40, 2),  # -> overdamped
+    ],
+)
+def test_free_diffusion_msd(x, scheme, n_steps, every):
+    """MSD(t) = 6D[t - tau(1 - e^-t/tau)] for translation and for the accumulated angle.
+
+    N = 10^4 particles, initial v and omega Maxwellian (stationary process).
+    |dr|^2 is sigma^2 chi^2_3 at each t, so the sample MSD has relative
+    standard error sqrt(2/(3N)) = 0.82 %; tolerance 5 sigma = 4.1 % at each of
+    the 20 recorded times.  The angle uses D_r, tau_r = 0.3 tau (x_r = x/0.3).
+    """
+    n = 10_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    rng = np.random.default_rng(12)
+    v0 = rng.normal(scale=math.sqrt(KT / m), size=(n, 3))
+    w0 = rng.normal(scale=math.sqrt(KT / inertia), size=(n, 3))
+    dt = x * tau
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, n_steps, v0=v0, omega0=w0,
+                        scheme=scheme, seed=int(x * 10) + len(scheme), record_every=every)
+    expect_t = SCHEME_EXACT if (scheme == "exact" or x <= AUTO_OVERDAMPED_X) else SCHEME_OVERDAMPED
+    assert np.all(out["scheme_t"] == expect_t)
+    t = out["t"][1:]
+    tol = 5.0 * math.sqrt(2.0 / (3.0 * n))
+    msd = np.mean(np.sum(out["r"][1:] ** 2, axis=2), axis=1)
+    assert np.max(np.abs(msd / msd_theory(t, D, tau) - 1.0)) < tol
+    msd_r = np.mean(np.sum(out["theta"][1:] ** 2, axis=2), axis=1)
+    assert np.max(np.abs(msd_r / msd_theory(t, D_r, tau_r) - 1.0)) < tol
+
+
+def test_single_step_joint_covariance():
+    """One exact step from v = w: sample covariance of (dr, dv) vs the theory.
+
+    N = 10^5 particles x 3 components.  Sample variance of a Gaussian has
+    relative standard error sqrt(2/n_s); a sample covariance c of (a, b) has
+    standard error sqrt((s_a^2 s_b^2 + c^2)/n_s); n_s = 3 N; 5 sigma.
+    """
+    n = 100_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    kTm = KT / m
+    for x in (0.01, 1.0, 100.0):
+        out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, x * tau, 1,
+                            scheme="exact", seed=3)
+        dr = out["r"][1].ravel()
+        dv = out["v"][1].ravel()
+        ns = dr.size
+        vv = kTm * -math.expm1(-2 * x)
+        rr = kTm * tau**2 * float(g_exact(x))
+        rv = kTm * tau * math.expm1(-x) ** 2
+        assert abs(np.mean(dv * dv) / vv - 1) < 5 * math.sqrt(2 / ns)
+        assert abs(np.mean(dr * dr) / rr - 1) < 5 * math.sqrt(2 / ns)
+        assert abs(np.mean(dr * dv) - rv) < 5 * math.sqrt((rr * vv + rv * rv) / ns)
+
+
+# ----------------------------------------------------------------------------------------------
+# (b) equipartition and velocity autocorrelation
+# ----------------------------------------------------------------------------------------------
+
+
+def test_equipartition_from_rest():
+    """<v_x^2>(t) = (kT/m)(1 - e^-2t/tau) from v = 0, and the same for omega with kT/I, tau_r.
+
+    dt/tau = 0.1, N = 10^4; 3N Gaussian components per time: relative
+    standard error sqrt(2/(3N)) = 0.82 %, tolerance 5 sigma at 20 times.
+    """
+    n = 10_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.1 * tau, 200,
+                        scheme="exact", seed=21, record_every=10)
+    t = out["t"][1:]
+    tol = 5.0 * math.sqrt(2.0 / (3.0 * n))
+    v2 = np.mean(out["v"][1:] ** 2, axis=(1, 2))
+    assert np.max(np.abs(v2 / (KT / m * -np.expm1(-2 * t / tau)) - 1)) < tol
+    w2 = np.mean(out["omega"][1:] ** 2, axis=(1, 2))
+    assert np.max(np.abs(w2 / (KT / inertia * -np.expm1(-2 * t / tau_r)) - 1)) < tol
+    # late times: equilibrium
+    assert abs(v2[-1] / (KT / m) - 1) < tol
+
+
+def test_velocity_autocorrelation():
+    """C(t) = <v(0).v(t)> / (3 kT/m) = e^-t/tau from a Maxwellian start (and e^-t/tau_r for omega).
+
+    For unit-variance Gaussians with correlation rho the product has variance
+    1 + rho^2, so C has standard error sqrt((1 + rho^2)/(3N)); N = 2 10^4,
+    tolerance 5 sigma (absolute) at 20 times.
+    """
+    n = 20_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    rng = np.random.default_rng(5)
+    v0 = rng.normal(scale=math.sqrt(KT / m), size=(n, 3))
+    w0 = rng.normal(scale=math.sqrt(KT / inertia), size=(n, 3))
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.2 * tau, 100, v0=v0,
+                        omega0=w0, scheme="exact", seed=22, record_every=5)
+    t = out["t"]
+    for key, kTm, tt in (("v", KT / m, tau), ("omega", KT / inertia, tau_r)):
+        c = np.mean(np.sum(out[key] * out[key][0], axis=2), axis=1) / (3 * kTm)
+        rho = np.exp(-t / tt)
+        assert np.all(np.abs(c - rho) < 5.0 * np.sqrt((1 + rho**2) / (3 * n)))
+
+
+# ----------------------------------------------------------------------------------------------
+# (c) rotational diffusion of a body axis
+# ----------------------------------------------------------------------------------------------
+
+
+def _body_z_cos(q):
+    """z-component of the body z axis, R(q) e_z, for (..., 4) quaternions = cos(theta) from e_z."""
+    return 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)
+
+
+@pytest.mark.parametrize("scheme", ["overdamped", "exact"])
+def test_rotational_diffusion_cos_theta(scheme):
+    """<cos theta(t)> = exp(-2 D_r t) for a body axis, tracked through the quaternion.
+
+    D_r dt = 1e-3 (dt/tau_r ~ 5e4; 'exact' is forced at that ratio too), t up to
+    D_r t = 0.5.  Var(cos theta) = (1 + 2 e^-6D_r t)/3 - e^-4D_r t; standard error
+    sqrt(Var/N), N = 2 10^4, tolerance 5 sigma at 20 times.  The rotation-vector
+    update's bias (decay rate low by D_r dt / 6 = 1.7e-4) is far below that.
+    """
+    n = 20_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    dt = 1e-3 / D_r
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 500, scheme=scheme,
+                        seed=31, record_every=25)
+    t = out["t"]
+    c = _body_z_cos(out["q"])
+    # the formula agrees with quat_rotate_vector
+    q = out["q"][-1, 0]
+    assert _body_z_cos(q) == pytest.approx(quat_rotate_vector(*q, 0.0, 0.0, 1.0)[2], abs=1e-15)
+    mean = c.mean(axis=1)
+    var = (1 + 2 * np.exp(-6 * D_r * t)) / 3 - np.exp(-4 * D_r * t)
+    assert np.all(np.abs(mean - np.exp(-2 * D_r * t)) <= 5.0 * np.sqrt(var / n) + 1e-15)
+    assert np.allclose(np.sum(out["q"] ** 2, axis=2), 1.0, atol=1e-14)
+
+
+def test_rotation_vector_step_bias_large_steps():
+    """Documents the large-step bias: one Gaussian rotation vector per step.
+
+    With theta ~ N(0, s^2 I), s^2 = 2 D_r dt, <cos> per step is
+    lambda = (1 + 2(1 - s^2) e^{-s^2/2}) / 3 (the exact process: e^{-s^2}).  At
+    D_r dt = 0.25 and n = 3 steps lambda^3 = 0.208 vs exp(-1.5) = 0.223.
+    N = 10^5, standard error from the sample variance; 5 sigma agreement with
+    lambda^n, and the exact value is > 5 sigma away (the bias is real).
+    """
+    n = 100_000
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    dt = 0.25 / D_r
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 3, scheme="overdamped",
+                        seed=32)
+    c = _body_z_cos(out["q"][-1])
+    se = c.std() / math.sqrt(n)
+    s2 = 2 * D_r * dt
+    lam = (1 + 2 * (1 - s2) * math.exp(-s2 / 2)) / 3
+    assert abs(c.mean() - lam**3) < 5 * se
+    assert abs(c.mean() - math.exp(-3 * s2)) > 5 * se
+
+
+# ----------------------------------------------------------------------------------------------
+# (d) terminal settling
+# ----------------------------------------------------------------------------------------------
+
+
+def _settling(a, rho_p):
+    m, inertia, tau, tau_r, D, D_r = sphere(a, rho_p)
+    F = -(rho_p - RHO) * 4.0 / 3.0 * math.pi * a**3 * G_ACC
+    w = 2.0 * (rho_p - RHO) * G_ACC * a * a / (9.0 * MU)
+    return m, inertia, tau, D, np.array([0.0, 0.0, F]), w
+
+
+def test_settling_deterministic():
+    """kT = 0: v_z = -w_s (1 - e^-t/tau), z = -w_s [t - tau(1 - e^-t/tau)] (exact, dt/tau = 0.1),
+    and v_z = -w_s, z = -w_s t (overdamped), to 1e-12; w_s = 2 (rho_p - rho_f) g a^2 / (9 mu)."""
+    m, inertia, tau, D, F, w = _settling(A, 2000.0)
+    out = simulate_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 0.1 * tau, 200, F=F,
+                        scheme="exact", record_every=10)
+    t = out["t"][:, None]
+    assert np.allclose(out["v"][:, :, 2], w * np.expm1(-t / tau), rtol=1e-12, atol=0)
+    assert np.allclose(out["r"][:, :, 2], -w * (t + tau * np.expm1(-t / tau)), rtol=1e-12, atol=0)
+    assert np.all(out["r"][:, :, :2] == 0.0)
+    out = simulate_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 1e4 * tau, 50, F=F,
+                        scheme="overdamped")
+    assert np.allclose(out["v"][1:, :, 2], -w, rtol=1e-14, atol=0)
+    assert np.allclose(out["r"][:, :, 2], -w * out["t"][:, None], rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("scheme", ["auto", "exact"])
+def test_settling_brownian_large_dt(scheme):
+    """With noise, dt = 1e-4 s (dt/tau = 1800: 'auto' is overdamped; 'exact' forced).
+
+    N = 10^4, 200 steps: mean z(t) = -w_s [t - tau(1 - e^-t/tau)]; the mean of N
+    has standard error sqrt(<dz^2>/N), <dz^2> = (kT/m) tau^2 g(t/tau) (exact) or
+    2 D t (overdamped); tolerance 5 sigma (~6 % of the drift at the end).
+    """
+    n = 10_000
+    m, inertia, tau, D, F, w = _settling(A, 2000.0)
+    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 1e-4, 200, F=F, scheme=scheme,
+                        seed=41, record_every=20)
+    t = out["t"][1:]
+    var = KT / m * tau**2 * g_exact(t / tau) if scheme == "exact" else 2 * D * t
+    z = out["r"][1:, :, 2].mean(axis=1)
+    assert np.all(np.abs(z + w * (t + tau * np.expm1(-t / tau))) < 5 * np.sqrt(var / n))
+    xy = out["r"][1:, :, :2].mean(axis=1)
+    assert np.all(np.abs(xy) < 5 * np.sqrt(var / n)[:, None])
+
+
+def test_settling_brownian_inertia_resolved():
+    """With noise and inertia (dt/tau = 0.1), a = 5 um, rho_p = 2000: from rest, N = 10^4.
+
+    mean v_z = -w_s (1 - e^-t/tau), standard error sqrt((kT/m)(1 - e^-2t/tau)/N);
+    mean z with standard error sqrt((kT/m) tau^2 g(t/tau) / N); 5 sigma (~6 % of
+    w_s for the velocity).
+    """
+    n = 10_000
+    a = 5e-6
+    m, inertia, tau, D, F, w = _settling(a, 2000.0)
+    out = simulate_free(np.zeros((n, 3)), a, m, inertia, MU, KT, 0.1 * tau, 100, F=F,
+                        scheme="exact", seed=42, record_every=5)
+    t = out["t"][1:]
+    kTm = KT / m
+    vz = out["v"][1:, :, 2].mean(axis=1)
+    se_v = np.sqrt(kTm * -np.expm1(-2 * t / tau) / n)
+    assert np.all(np.abs(vz - w * np.expm1(-t / tau)) < 5 * se_v)
+    z = out["r"][1:, :, 2].mean(axis=1)
+    se = np.sqrt(kTm * tau**2 * g_exact(t / tau) / n)
+    assert np.all(np.abs(z + w * (t + tau * np.expm1(-t / tau))) < 5 * se)
+
+
+# ----------------------------------------------------------------------------------------------
+# (e) linear flows
+# ----------------------------------------------------------------------------------------------
+
+
+def _shear(gdot):
+    G = np.zeros((3, 3))
+    G[0, 1] = gdot  # u_x = gdot y, Omega_z = -gdot / 2
+    return G
+
+
+def test_torque_free_sphere_spins_at_half_vorticity():
+    """Simple shear u = (gdot y, 0, 0): omega_z(t) = -(gdot/2)(1 - e^-t/tau_r) from rest (kT = 0,
+    exact, dt/tau_r = 0.1), to 1e-12; the overdamped scheme gives omega = Omega at once."""
+    gdot = 10.0
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    out = simulate_free(np.array([[0.0, 1e-5, 0.0]]), A, m, inertia, MU, 0.0, 0.1 * tau_r, 500,
+                        G=_shear(gdot), scheme="exact", record_every=10)
+    t = out["t"]
+    om = out["omega"][:, 0]
+    assert np.allclose(om[:, 2], 0.5 * gdot * np.expm1(-t / tau_r), rtol=1e-12, atol=0)
+    assert np.all(om[:, :2] == 0.0)
+    assert om[-1, 2] == pytest.approx(-0.5 * gdot, rel=1e-12)
+    # quaternion: rotation about z by the integral of omega_z
+    ang = -0.5 * gdot * (t + tau_r * np.expm1(-t / tau_r))
+    q = out["q"][:, 0]
+    # 500 composed steps: rounding ~ 500 eps at most
+    assert np.allclose(q[:, 0], np.cos(ang / 2), rtol=0, atol=1e-13)
+    assert np.allclose(q[:, 3], np.sin(ang / 2), rtol=0, atol=1e-13)
+    out = simulate_free(np.zeros((3, 3)), A, m, inertia, MU, KT, 1e-3, 10, G=_shear(gdot),
+                        scheme="overdamped", seed=1)
+    assert np.all(out["omega"][1:, :, 2] == -0.5 * gdot)
+    assert np.all(out["omega"][1:, :, :2] == 0.0)
+
+
+def test_force_free_sphere_moves_with_the_flow():
+    """In shear, a sphere at y0 with v0 = u(y0) keeps v = (gdot y0, 0, 0) and x = gdot y0 t (kT = 0,
+    exact at dt/tau = 0.5; overdamped and tracer at dt = 1e-3 s), to 1e-12."""
+    gdot = 10.0
+    y0 = np.array([-2e-5, 1e-6, 3e-5])
+    r0 = np.stack([np.zeros(3), y0, np.zeros(3)], axis=1)
+    v0 = np.stack([gdot * y0, np.zeros(3), np.zeros(3)], axis=1)
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    for scheme, dt in (("exact", 0.5 * tau), ("overdamped", 1e-3), ("tracer", 1e-3)):
+        out = simulate_free(r0, A, m, inertia, MU, 0.0, dt, 100, v0=v0, G=_shear(gdot),
+                            scheme=scheme, record_every=10)
+        t = out["t"][:, None]
+        assert np.allclose(out["v"][:, :, 0], gdot * y0, rtol=1e-12, atol=0)
+        assert np.all(out["v"][:, :, 1:] == 0.0)
+        assert np.allclose(out["r"][:, :, 0], gdot * y0 * t, rtol=1e-12, atol=0)
+        assert np.all(out["r"][:, :, 1] == y0)
+
+
+def test_heavy_sphere_relaxes_to_uniform_flow():
+    """Released at rest in u = U0: v(t) = U0 (1 - e^-t/tau), r = U0 [t - tau(1 - e^-t/tau)]
+    (kT = 0, exact, dt/tau = 0.3, rho_p = 8000), to 1e-12."""
+    U0 = np.array([1e-3, -2e-4, 5e-4])
+    m, inertia, tau, tau_r, D, D_r = sphere(rho=8000.0)
+    out = simulate_free(np.zeros((1, 3)), A, m, inertia, MU, 0.0, 0.3 * tau, 100, U0=U0,
+                        scheme="exact", record_every=5)
+    t = out["t"][:, None]
+    assert np.allclose(out["v"][:, 0], -U0 * np.expm1(-t / tau), rtol=1e-12, atol=0)
+    assert np.allclose(out["r"][:, 0], U0 * (t + tau * np.expm1(-t / tau)), rtol=1e-12, atol=0)
+
+
+def test_brownian_sphere_in_shear():
+    """Overdamped Brownian sphere in shear: <x> = gdot y0 t and the shear-enhanced dispersion
+
+        Var x_n = n s^2 + gdot^2 dt^2 s^2 (n-1) n (2n-1) / 6,  s^2 = 2 D dt
+    (-> 2Dt (1 + gdot^2 t^2 / 3) for small dt), Var y = Var z = n s^2.  N = 10^4:
+    a sample variance has relative standard error sqrt(2/N) = 1.4 %, a mean
+    sqrt(Var/N); 5 sigma.  gdot t = 10 at the end (shear term 33x the plain one).
+    """
+    n_p, gdot, dt, y0 = 10_000, 100.0, 1e-3, 2e-6
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    r0 = np.tile([0.0, y0, 0.0], (n_p, 1))
+    out = simulate_free(r0, A, m, inertia, MU, KT, dt, 100, G=_shear(gdot), scheme="auto",
+                        seed=51, record_every=10)
+    assert np.all(out["scheme_t"] == SCHEME_OVERDAMPED)
+    s2 = 2 * D * dt
+    ns = np.arange(0, 101, 10)[1:]
+    var_x = ns * s2 + gdot**2 * dt**2 * s2 * (ns - 1) * ns * (2 * ns - 1) / 6
+    x = out["r"][1:, :, 0]
+    assert np.all(np.abs(x.mean(axis=1) - gdot * y0 * ns * dt) < 5 * np.sqrt(var_x / n_p))
+    assert np.all(np.abs(x.var(axis=1) / var_x - 1) < 5 * math.sqrt(2 / n_p))
+    for k in (1, 2):
+        var = (out["r"][1:, :, k] - r0[:, k]).var(axis=1)
+        assert np.all(np.abs(var / (ns * s2) - 1) < 5 * math.sqrt(2 / n_p))
+
+
+# ----------------------------------------------------------------------------------------------
+# (f) kT = 0: deterministic and exact for constant drift
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("x", [1e-8, 1e-3, 1.0, 1e3, 1e8])
+def test_deterministic_limit_is_exact(x):
+    """kT = 0, constant u, F, Omega, T: r - r0 = w t + (v0 - w) tau (1 - e^-t/tau), v = w + (v0 - w)
+    e^-t/tau (and the same for omega, theta) after 200 steps, to 1e-12 relative; no random draws."""
+    rng = np.random.default_rng(int(-math.log10(x) + 10))
+    n = 4
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    beta, beta_r = 6 * math.pi * MU * A, 8 * math.pi * MU * A**3
+    U0 = rng.normal(size=3) * 1e-4
+    F = rng.normal(size=(n, 3)) * 1e-13
+    T = rng.normal(size=(n, 3)) * 1e-19
+    v0 = rng.normal(size=(n, 3)) * 1e-3
+    w0 = rng.normal(size=(n, 3)) * 10.0
+    G = np.array([[0, -3.0, 0], [3.0, 0, 0], [0, 0, 0]])  # rigid rotation; Omega_z = 3
+    r0 = np.zeros((n, 3))
+    out = simulate_free(r0, A, m, inertia, MU, 0.0, x * tau, 200, v0=v0, omega0=w0, U0=U0, G=G * 0,
+                        F=F, T=T, scheme="exact", record_every=20)
+    t = out["t"][:, None, None]
+    w = U0 + F / beta
+    v_ref = w + (v0 - w) * np.exp(-t / tau)
+    r_ref = w * t - (v0 - w) * tau * np.expm1(-t / tau)
+    assert np.allclose(out["v"], v_ref, rtol=1e-12, atol=0)
+    assert np.allclose(out["r"], r_ref, rtol=1e-12, atol=1e-12 * np.abs(r_ref).max())
+    Om = np.array([0.0, 0.0, 0.0])
+    wr = Om + T / beta_r
+    x_r = x * tau / tau_r
+    if x_r < 700:  # beyond, e^-x_r underflows and the comparison is trivially exact
+        om_ref = wr + (w0 - wr) * np.exp(-t / tau_r)
+        th_ref = wr * t - (w0 - wr) * tau_r * np.expm1(-t / tau_r)
+        assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-12 * np.abs(om_ref).max())
+        assert np.allclose(out["theta"], th_ref, rtol=1e-12, atol=1e-12 * np.abs(th_ref).max())
+    # a rigid-body rotation flow: Omega from G, constant
+    out = simulate_free(r0, A, m, inertia, MU, 0.0, x * tau, 50, omega0=w0, G=G, scheme="exact")
+    t = out["t"][:, None, None]
+    om_ref = np.array([0, 0, 3.0]) + (w0 - [0, 0, 3.0]) * np.exp(-t / tau_r)
+    assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-12 * 10)
+    # no draws: step_free leaves the random state alone and is repeatable
+    s0 = seed_streams(0, np.arange(1))[0]
+    ct = ou_coefficients(x * tau, tau, 0.0)
+    cr = ou_coefficients(x * tau, tau_r, 0.0)
+    args = (x * tau, 0, 0, 0, *v0[0], *w0[0], 1.0, 0, 0, 0, *U0, 0, 0, 3.0, *F[0], *T[0],
+            1 / beta, 1 / beta_r, ct, cr)
+    a1 = step_free(s0, *args)
+    a2 = step_free(s0, *args)
+    assert a1 == a2 and a1[-1] == s0
+
+
+# ----------------------------------------------------------------------------------------------
+# consistency of the driver
+# ----------------------------------------------------------------------------------------------
+
+
+def test_step_free_matches_driver_and_threads():
+    """simulate_free equals a loop of step_free bit for bit, whatever the thread count."""
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    n, steps, dt = 6, 30, 2.0 * tau
+    G = _shear(50.0)
+    F = np.array([0.0, 0.0, -1e-15])
+    kw = dict(G=G, F=F, scheme="exact", seed=77)
+    base = simulate_free(np.ones((n, 3)) * 1e-6, A, m, inertia, MU, KT, dt, steps, **kw)
+    old = numba.get_num_threads()
+    try:
+        for nt in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(nt)
+            again = simulate_free(np.ones((n, 3)) * 1e-6, A, m, inertia, MU, KT, dt, steps, **kw)
+            for key in ("r", "v", "omega", "q", "theta"):
+                assert np.array_equal(again[key], base[key])
+    finally:
+        numba.set_num_threads(old)
+    states = seed_streams(77, np.arange(n))
+    # the driver's arithmetic: mobilities first, tau = m * mob (bit-exact comparison)
+    mob, mob_r = 1.0 / (6.0 * np.pi * MU * A), 1.0 / (8.0 * np.pi * MU * A**3)
+    ct = ou_coefficients(dt, m * mob, KT / m)
+    cr = ou_coefficients(dt, inertia * mob_r, KT / inertia)
+    k = 3
+    s = states[k]
+    st = (1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    for _ in range(steps):
+        ux, uy, uz = G @ np.array(st[:3])
+        *st, s = step_free(np.uint64(s), dt, *st, ux, uy, uz, 0.0, 0.0, -25.0, *F, 0.0, 0.0, 0.0,
+                           mob, mob_r, ct, cr)
+        st = tuple(st)
+    assert np.array_equal(np.array(st[:3]), base["r"][-1, k])
+    assert np.array_equal(np.array(st[3:6]), base["v"][-1, k])
+    assert np.array_equal(np.array(st[6:9]), base["omega"][-1, k])
+    assert np.array_equal(np.array(st[9:]), base["q"][-1, k])
+
+
+def test_simulate_free_validation():
+    m, inertia, tau, tau_r, D, D_r = sphere()
+    with pytest.raises(ValueError, match="mu"):
+        simulate_free(np.zeros((1, 3)), A, m, inertia, -1.0, KT, tau, 1)
+    with pytest.raises(ValueError, match="a must"):
+        simulate_free(np.zeros((1, 3)), 0.0, m, inertia, MU, KT, tau, 1)
+    with pytest.raises(ValueError, match="n_steps"):
+        simulate_free(np.zeros((1, 3)), A, m, inertia, MU, KT, tau, -1)
