@@ -20,7 +20,7 @@ from .flow import FrozenFlow, sample
 from .forces import gravity_buoyancy
 from .foam import LoadedCase
 from .hydro import relaxation_time
-from .inject import InjectionResult, inject_box, inject_patch, inject_positions
+from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
 from .integrate import SCHEME_TRACER, choose_scheme
 from .mesh import centroid_tree, wall_candidates
 from .particles import ACTIVE, ParticleSet, make_particles
@@ -88,7 +88,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     elif inj.type == "box":
         res = inject_box(mesh, inj.min, inj.max, cfg.n_particles, a_of, rng, **kw)
     else:
-        pts = cfgmod.load_positions(inj.path)
+        pts = read_positions(inj.path)
         res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
     a = np.maximum(res.a, 0.0)
     if np.any(a > a_max):

@@ -921,8 +921,9 @@ def tables(res: dict) -> str:
               f" · total {m.get('bench_wall_s', 0):.0f} s\n")
     L_.append("## 1. Drag + gravity, rebounding walls, 200 steps (both solvers)\n")
     L_.append("tracking = median(T200) − median(T1) (wall time of steps 2..200); "
-              "M p-steps/s = N·199 / tracking. cfpd internal = its own tracking_s timer "
-              "(200-step run minus 1-step run). ratio = cfpd / OpenFOAM at equal cores.\n")
+              "M p-steps/s = N·199 / tracking. own clock = cfpd's tracking_s timer (200-step "
+              "run minus 1-step run) / OpenFOAM's ExecutionTime (CPU time of the master rank, "
+              "end of step 1 to end of step 200). ratio = cfpd / OpenFOAM at equal cores.\n")
     L_.append("| solver | cores | N | Δt [s] | T1 [s] | T200 [s] | tracking [s] | "
               "**M p-steps/s** (per rep) | own-clock M/s | ratio | crossings/p-step | "
               "peak RSS [MiB] | fates |")
@@ -932,9 +933,9 @@ def tables(res: dict) -> str:
         if h["solver"] == "openfoam":
             f = h["fates"]
             fate = (f"added {f['parcels_added']}, at end {f['parcels_at_end']}, "
-                    f"lost {h['lost']}, escape/stick "
-                    + "/".join(f"{v['escape']}/{v['stick']}" if isinstance(v, dict) else str(v)
-                               for v in f["fate"].values())
+                    f"lost {h['lost']}; escape/stick: "
+                    + ", ".join(f"{k} {v['escape']}/{v['stick']}" if isinstance(v, dict)
+                                else f"{k} {v}" for k, v in f["fate"].items())
                     + (f", per rank {list(f['cloud_at_end'].values())}"
                        if f.get("cloud_at_end") and len(f["cloud_at_end"]) > 1 else ""))
             name = "OpenFOAM"
