@@ -152,7 +152,7 @@ def ou_coefficients(dt: float, tau: float, kT_over_m: float) -> tuple:
     g = _g_pos(x)
     sg = math.sqrt(g)
     s_rr = sig * tau * sg
-    s_vr = 0.0 * sig * (em1 * em1) / sg
+    s_vr = sig * (em1 * em1) / sg
     d = -math.expm1(-2.0 * x) - (em1 * em1) * (em1 * em1) / g
     s_vv = sig * math.sqrt(d) if d > 0.0 else 0.0
     return e1, tau * em1, s_rr, s_vr, s_vv

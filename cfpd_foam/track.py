@@ -106,8 +106,13 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     from .simulate import prepare, run
 
     timings = {}
+    from .foam.case import check_case_dir
+
     t0 = time.perf_counter()
+    check_case_dir(Path(case))
     cfg = cfgmod.load_config(case, overrides)
+    for note in cfg.notes:
+        log.info("%s", note)
     loaded = load_case(case, cfg.time, use_cache=use_cache)
     timings["read_case_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()

@@ -153,10 +153,10 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
     Raises:
         FoamCaseError with a message naming the file and the remedy.
     """
-    from .case import _check_case_dir, mesh_files
+    from .case import check_case_dir, mesh_files
 
     case_dir = Path(case_dir).resolve()
-    _check_case_dir(case_dir)
+    check_case_dir(case_dir)
     tname = select_time(case_dir, time)
     cache_dir = case_dir / ".cfpd_cache"
     mkey = mesh_hash(mesh_files(case_dir))

@@ -104,7 +104,7 @@ def list_times(case_dir: str | Path) -> list[str]:
     return sorted(times, key=float)
 
 
-def _check_case_dir(case_dir: Path) -> None:
+def check_case_dir(case_dir: Path) -> None:
     if not case_dir.is_dir():
         raise FoamCaseError(f"{case_dir}: no such directory. Give the path of an OpenFOAM case.")
     if not (case_dir / "system" / "controlDict").is_file():
@@ -288,7 +288,7 @@ def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase
             a mesh that is not purely tetrahedral (with a count of each cell kind).
     """
     case_dir = Path(case_dir).resolve()
-    _check_case_dir(case_dir)
+    check_case_dir(case_dir)
     tname = select_time(case_dir, time)
     points = _read_points(case_dir)
     offsets, flat = _read_faces(case_dir)
