@@ -271,8 +271,8 @@ def _locate_many(geo, neighbours, centroids, start, pts, max_steps):
     for i in nb.prange(n):
         c = start[i]
         g = centroids[c]
-        st, cc, _, _, _ = walk(geo, neighbours, c, g[0], g[1], g[2], pts[i, 0], pts[i, 1], pts[i, 2],
-                            max_steps)
+        st, cc, _, _, _ = walk(geo, neighbours, c, g[0], g[1], g[2], pts[i, 0], pts[i, 1],
+                               pts[i, 2], max_steps)
         if st == WALK_INSIDE:
             e0, e1, e2, e3 = bary(geo, cc, pts[i, 0], pts[i, 1], pts[i, 2])
             if min(min(e0, e1), min(e2, e3)) >= -BARY_TOL:

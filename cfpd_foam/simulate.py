@@ -17,8 +17,8 @@ import numpy as np
 from . import config as cfgmod
 from .engine import advance_particles, empty_stats
 from .flow import FrozenFlow, sample
-from .forces import gravity_buoyancy
 from .foam import LoadedCase
+from .forces import gravity_buoyancy
 from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
 from .integrate import SCHEME_TRACER, choose_scheme

@@ -71,7 +71,7 @@ def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
     dirichlet = np.zeros(nb, dtype=bool)
     priority = np.ones(nb, dtype=np.int64)
     n_int = fc.neighbour.size
-    for pi, patch in enumerate(fc.patches):
+    for patch in fc.patches:
         sl = slice(patch.start - n_int, patch.start - n_int + patch.size)
         bc = fd.patch_bc[patch.name]
         if bc == "empty":

@@ -81,9 +81,9 @@ def tets_from_polymesh(
         missing = tsum - faces[f].sum(axis=1)
         k = np.argmax(tets == missing[:, None], axis=1)
         own = owner[f]
-        other = np.where(f < n_int, np.where(own == np.arange(n_cells),
-                                             np.concatenate([neighbour, [-1]])[np.minimum(f, n_int)],
-                                             own), -(f - n_int) - 1)
+        nbr_of_f = np.concatenate([neighbour, [-1]])[np.minimum(f, n_int)]
+        other = np.where(f < n_int, np.where(own == np.arange(n_cells), nbr_of_f, own),
+                         -(f - n_int) - 1)
         neighbours[np.arange(n_cells), k] = other
 
     bface_patch = np.empty(n_faces - n_int, dtype=np.int32)

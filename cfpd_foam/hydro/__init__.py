@@ -3,6 +3,6 @@
 Many-body terms (RPY grand mobility, lubrication, near-wall corrections) go here.
 """
 
-from .stokes import rotational_drag, stokes_drag, relaxation_time
+from .stokes import relaxation_time, rotational_drag, stokes_drag
 
 __all__ = ["rotational_drag", "stokes_drag", "relaxation_time"]
