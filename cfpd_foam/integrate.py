@@ -6,7 +6,7 @@ block-diagonal resistance R = diag(beta, beta_r); Eqs. 2-7, 65-66):
     m dv = [F - beta (v - u_f)] dt + sqrt(2 kT beta) dW,     dr = v dt,
 
 with tau = m / beta and the drift velocity w = u_f + F / beta held fixed over a
-step.  The solution (Chandrasekhar 1943, Rev. Mod. Phys. 15:1, Sec. II.2;
+step.  The solution (Chandrasekhar 1943, Rev. Mod. Phys. 15:1, ch. II;
 Ermak & Buckholz 1980, J. Comput. Phys. 35:169), x = dt / tau:
 
     v' = w + (v - w) e^-x + dv,      r' = r + w dt + (v - w) tau (1 - e^-x) + dr,
@@ -24,7 +24,10 @@ dt < tau restriction exists.  Sampled by a Cholesky factor:
 
 Rotation is the same process with tau_r = I / beta_r, beta_r = 8 pi mu a^3,
 kT / I, drift w_r = Omega + T / beta_r; "dr" is then the angular displacement
-vector, applied to the orientation quaternion (``rotate_quat``).
+vector, applied to the orientation quaternion (``rotate_quat``) as one
+rotation vector per step.  That is exact while omega keeps its direction
+within a step; for rotational diffusion it lowers the decay rate of
+<cos theta> by about D_r dt / 6 (relative), e.g. 0.2 % at D_r dt = 0.01.
 
 Schemes (per particle; ``choose_scheme``):
     SCHEME_EXACT      the exact update above;
@@ -38,6 +41,15 @@ All three are one formula with different coefficients (``coefficients``):
 
 Quaternions are (w, x, y, z), unit norm, mapping body to lab frame
 (v_lab = q v_body q*); angular displacements are lab-frame rotation vectors.
+
+Hot path (numba kernels): precompute per particle, once per dt, the 5
+coefficients of translation and of rotation (``coefficient_table``, or
+``coefficients`` in the kernel for a partial step), load the random state
+``s = rng[i]`` once, call ``step_free`` (or ``step_translation`` /
+``step_rotation`` + ``rotate_quat``) with scalars and those tuples, thread
+the returned state through the particle's time loop, and store it back.
+No arrays are passed in the hot path (a non-inlined numba call taking an
+array costs ~10 ns of reference counting).
 
 All functions are SI: lengths m, times s, velocities m/s, angular velocities
 rad/s, forces N, torques N m, kT J, masses kg, moments of inertia kg m^2.
@@ -496,7 +508,8 @@ def step_free(
 
     Args:
         s: the particle's random-stream state (uint64): load ``s = rng[i]``
-            before the particle's time loop and store the returned one back.
+            before the particle's time loop and store the returned one back
+            (from Python pass ``np.uint64(s)``: numba types a bare int by value).
         dt: time step [s].
         r, v, o, q: centre [m], velocity [m/s], angular velocity [rad/s],
             orientation quaternion (w, x, y, z).

@@ -93,7 +93,7 @@ def parse_args(argv=None):
                    help="core counts: OpenFOAM mpirun -np / cfpd --threads (1,2)")
     p.add_argument("--stages", default=e("BENCH_STAGES", "all"),
                    help="comma list of flow,cases,cold,openfoam,cfpd,extra,sweep,report "
-                        "(all). report alone re-reads runs.jsonl")
+                        "(all; --quick leaves out cold). report alone re-reads runs.jsonl")
     p.add_argument("--res", default=e("BENCH_RES", "medium"), choices=sorted(H_RES),
                    help="mesh resolution as foam_cases/pipe/Allrun -res (medium ~1.5e5 tets)")
     p.add_argument("--flow-case", default=e("BENCH_FLOW_CASE"),
@@ -121,6 +121,8 @@ def parse_args(argv=None):
     st = a.stages.split(",")
     a.stages = {"flow", "cases", "cold", "openfoam", "cfpd", "extra", "sweep", "report"} \
         if "all" in st else set(st)
+    if a.quick and "all" in st:
+        a.stages.discard("cold")          # the cold compile alone takes about a minute
     if a.no_openfoam:
         a.stages.discard("openfoam")
     a.work = Path(a.work).resolve()
@@ -637,22 +639,17 @@ def warmup(a, rec: Recorder) -> None:
 
 
 def cold_stage(a, rec: Recorder) -> None:
-    """First-ever run: empty numba cache and no .cfpd_cache (1 step, 1e4 particles);
-    then first run on a new case (numba warm, no .cfpd_cache) and second run (both warm)."""
+    """First-ever run: the benchmark's numba cache emptied and no .cfpd_cache (1 step,
+    smallest headline N, all cores). It compiles the kernels, so it is also the warm-up."""
     n = min(a.ns)
     d = case_dir(a, n)
-    cold_numba = a.work / "numba_cache_cold"
-    if cold_numba.exists():
-        shutil.rmtree(cold_numba)
+    if a.numba_cache.exists():
+        shutil.rmtree(a.numba_cache)
     shutil.rmtree(d / ".cfpd_cache", ignore_errors=True)
-    log(f"cold start-up (fresh numba cache {cold_numba}, no .cfpd_cache), N = {n}")
-    for th in a.cores:
-        shutil.rmtree(d / ".cfpd_cache", ignore_errors=True)
-        if cold_numba.exists():
-            shutil.rmtree(cold_numba)
-        rec.add(cfpd_run(a, d, n, 1e-3, 1, th, "cold_compile", 1, numba_cache=cold_numba,
-                         table="startup"))
-    shutil.rmtree(cold_numba, ignore_errors=True)
+    log(f"cold start-up: empty numba cache ({a.numba_cache}), no .cfpd_cache, N = {n}")
+    r = rec.add(cfpd_run(a, d, n, 1e-3, 1, max(a.cores), "cold_compile", 1, table="startup"))
+    if not r["ok"]:
+        die(f"cfpd_foam failed, see {r['log']}")
 
 
 def openfoam_stage(a, rec: Recorder, rep: int, n: int) -> None:
