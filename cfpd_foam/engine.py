@@ -39,9 +39,9 @@ from .integrate import (
     overdamped_coefficients,
     rotate_quat,
 )
-from .mesh import WALK_BOUNDARY, WALK_INSIDE, bary, nearest_wall, walk
+from .mesh import BARY_TOL, WALK_BOUNDARY, WALK_INSIDE, bary, nearest_wall, walk
 from .particles import ACTIVE, DEPOSITED, ESCAPED
-from .rng import normal_pair
+from .rng import normal_pair_s, normal_s
 
 # the same codes as config.DEPOSIT / REBOUND / ESCAPE
 INTERACT_DEPOSIT = 0
@@ -86,7 +86,7 @@ def advance(
     r, v, omega, q, cell, fate, patch, t_fate, rng,
     a, m, inertia, force, torque, scheme,
     mu, kT, dt, n_steps, t0, faxen, rotation, brownian, brownian_torque, J,
-    stats,
+    wall_reach, stats,
 ):
     """Advance all ACTIVE particles by n_steps steps of dt [s] from time t0 [s].
 
@@ -96,7 +96,13 @@ def advance(
     scheme (N,) int8 (integrate.SCHEME_*); stats (N, N_STATS) int64 counters (added to).
     Mesh and flow arrays as in TetMesh / FrozenFlow; wall_ptr / wall_idx from
     ``mesh.wall_candidates``; patch_kind / patch_en / patch_et (n_patches,) interactions.
-    Scalars: mu [Pa s], kT [J], faxen, rotation, brownian, brownian_torque flags, J = I/(m a^2).
+    Scalars: mu [Pa s], kT [J], faxen, rotation, brownian, brownian_torque flags, J = I/(m a^2),
+    wall_reach [m]: the radius the wall lists were built for (every wall face within
+    wall_reach of any point of a tet is listed for it).
+
+    Wall contact is tested with a skin: each particle keeps a lower bound of its gap to the
+    nearest wall (min(d, wall_reach) - a), reduced by its displacement every step, and the
+    nearest wall face is searched only when the bound reaches zero.
     """
     n = r.shape[0]
     for i in nb.prange(n):
@@ -127,17 +133,25 @@ def advance(
             tau_r = inertia[i] / beta_r
             kTI = kT / inertia[i] if (brownian and brownian_torque) else 0.0
             tx, ty, tz = torque[i, 0] / beta_r, torque[i, 1] / beta_r, torque[i, 2] / beta_r
-            re1, rf1, rs_rr, rs_vr, rs_vv = ou_coefficients(dt, tau_r, kTI)
+            if sch == SCHEME_OVERDAMPED:
+                # tau_r = 0.3 tau_p for a solid sphere: overdamped in rotation too
+                re1, rf1, rs_rr, rs_vr, rs_vv = 0.0, tau_r, overdamped_coefficients(
+                    dt, tau_r, kTI), 0.0, 0.0
+            else:
+                re1, rf1, rs_rr, rs_vr, rs_vv = ou_coefficients(dt, tau_r, kTI)
         else:
             tx = ty = tz = 0.0
             re1 = rf1 = rs_rr = rs_vr = rs_vv = 0.0
             kTI = 0.0
         has_noise = kTm > 0.0
         crossings = 0
+        st_rng = rng[i]
+        check_walls = ai > 0.0
+        gap = -1.0
+        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
         for s in range(n_steps):
             t_now = t0 + s * dt
-            # ---- flow at the centre
-            l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+            ox0, oy0, oz0 = rx, ry, rz
             ux, uy, uz = velocity_at(uvt, c, l1, l2, l3)
             if sch == SCHEME_TRACER:
                 # classical RK4 on dr/dt = U(r); stages located by walking from c
@@ -164,9 +178,9 @@ def advance(
                 gx, gy, gz = ux + fx, uy + fy, uz + fz          # drift velocity w
                 if sch == SCHEME_EXACT:
                     if has_noise:
-                        z1, z2 = normal_pair(rng, i)
-                        z3, z4 = normal_pair(rng, i)
-                        z5, z6 = normal_pair(rng, i)
+                        z1, z2, st_rng = normal_pair_s(st_rng)
+                        z3, z4, st_rng = normal_pair_s(st_rng)
+                        z5, z6, st_rng = normal_pair_s(st_rng)
                     else:
                         z1 = z2 = z3 = z4 = z5 = z6 = 0.0
                     dx = gx * dt + (vx - gx) * f1 + s_rr * z1
@@ -177,8 +191,8 @@ def advance(
                     vz = gz + (vz - gz) * e1 + s_vr * z5 + s_vv * z6
                 else:  # overdamped
                     if has_noise:
-                        z1, z2 = normal_pair(rng, i)
-                        z3, z4 = normal_pair(rng, i)
+                        z1, z2, st_rng = normal_pair_s(st_rng)
+                        z3, st_rng = normal_s(st_rng)
                     else:
                         z1 = z2 = z3 = 0.0
                     dx = gx * dt + s_r * z1
@@ -190,10 +204,14 @@ def advance(
                     ox += tx
                     oy += ty
                     oz += tz
-                    if kTI > 0.0:
-                        y1, y2 = normal_pair(rng, i)
-                        y3, y4 = normal_pair(rng, i)
-                        y5, y6 = normal_pair(rng, i)
+                    if kTI > 0.0 and sch == SCHEME_OVERDAMPED:
+                        y1, y3, st_rng = normal_pair_s(st_rng)
+                        y5, st_rng = normal_s(st_rng)
+                        y2 = y4 = y6 = 0.0
+                    elif kTI > 0.0:
+                        y1, y2, st_rng = normal_pair_s(st_rng)
+                        y3, y4, st_rng = normal_pair_s(st_rng)
+                        y5, y6, st_rng = normal_pair_s(st_rng)
                     else:
                         y1 = y2 = y3 = y4 = y5 = y6 = 0.0
                     thx = ox * dt + (wx - ox) * rf1 + rs_rr * y1
@@ -207,7 +225,12 @@ def advance(
             # ---- move: walk, boundary interactions
             x1, y1_, z1_ = rx + dx, ry + dy, rz + dz
             done = False
-            for _b in range(MAX_BOUNCES):
+            e0, e1_, e2, e3 = bary(geo, c, x1, y1_, z1_)
+            if min(min(e0, e1_), min(e2, e3)) >= -BARY_TOL:
+                rx, ry, rz = x1, y1_, z1_
+                l0, l1, l2, l3 = e0, e1_, e2, e3
+                done = True
+            for _b in range(0 if done else MAX_BOUNCES):
                 st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_, MAX_WALK)
                 crossings += nc
                 if st == WALK_INSIDE:
@@ -264,54 +287,73 @@ def advance(
                 eps = 1e-9 * (abs(x1 - cx) + abs(y1_ - cy) + abs(z1_ - cz)) + 0.0
                 rx, ry, rz = cx + eps * nx, cy + eps * ny, cz + eps * nz
                 c = c2
+            else:
+                # left the start tet (or bounced): barycentrics in the tet reached
+                l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
             if not done:
                 stats[i, STAT_REJECTED] += 1
             if fate[i] != ACTIVE:
                 break
 
             # ---- finite size: contact with a wall face near the tet
-            if ai > 0.0 and wall_ptr[c + 1] > wall_ptr[c]:
-                for _k in range(4):
-                    d, wf, qx, qy, qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, c, rx, ry, rz)
-                    if d > ai:
-                        break
-                    p = bface_patch[wf]
-                    kind = patch_kind[p]
-                    if kind == INTERACT_DEPOSIT:
-                        fate[i] = DEPOSITED
-                        patch[i] = p
-                        t_fate[i] = t_now + dt
-                        break
-                    if kind != INTERACT_REBOUND:
-                        break
-                    if d > 1e-12 * ai:
-                        nx, ny, nz = (rx - qx) / d, (ry - qy) / d, (rz - qz) / d
-                    else:
-                        nx, ny, nz = bface_normal[wf, 0], bface_normal[wf, 1], bface_normal[wf, 2]
-                    push = 2.0 * ai - d
+            if not check_walls:
+                continue
+            gap -= math.sqrt((rx - ox0) ** 2 + (ry - oy0) ** 2 + (rz - oz0) ** 2)
+            if gap > 0.0:
+                continue
+            if wall_ptr[c + 1] == wall_ptr[c]:
+                gap = wall_reach - ai
+                continue
+            moved = False
+            for _k in range(4):
+                d, wf, qx, qy, qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, c, rx, ry, rz)
+                moved = False
+                if d > ai:
+                    break
+                p = bface_patch[wf]
+                kind = patch_kind[p]
+                if kind == INTERACT_DEPOSIT:
+                    fate[i] = DEPOSITED
+                    patch[i] = p
+                    t_fate[i] = t_now + dt
+                    break
+                if kind != INTERACT_REBOUND:
+                    break
+                if d > 1e-12 * ai:
+                    nx, ny, nz = (rx - qx) / d, (ry - qy) / d, (rz - qz) / d
+                else:
+                    nx, ny, nz = bface_normal[wf, 0], bface_normal[wf, 1], bface_normal[wf, 2]
+                push = 2.0 * ai - d
+                x1, y1_, z1_ = qx + push * nx, qy + push * ny, qz + push * nz
+                st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_,
+                                          MAX_WALK)
+                if st != WALK_INSIDE:
+                    # the mirrored point is outside (a corner): go to exactly d = a
+                    push = ai * (1.0 + 1e-9)
                     x1, y1_, z1_ = qx + push * nx, qy + push * ny, qz + push * nz
                     st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_,
                                               MAX_WALK)
                     if st != WALK_INSIDE:
-                        # the mirrored point is outside (a corner): go to exactly d = a
-                        push = ai * (1.0 + 1e-9)
-                        x1, y1_, z1_ = qx + push * nx, qy + push * ny, qz + push * nz
-                        st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_,
-                                                  MAX_WALK)
-                        if st != WALK_INSIDE:
-                            stats[i, STAT_REJECTED] += 1
-                            break
-                    c = c2
-                    rx, ry, rz = x1, y1_, z1_
-                    if sch == SCHEME_EXACT:
-                        vn = vx * nx + vy * ny + vz * nz
-                        if vn < 0.0:
-                            vx, vy, vz, wx, wy, wz = wall_rebound(vx, vy, vz, wx, wy, wz, nx, ny,
-                                                                  nz, ai, patch_en[p],
-                                                                  patch_et[p], J)
-                    stats[i, STAT_REBOUNDS] += 1
-                if fate[i] != ACTIVE:
-                    break
+                        stats[i, STAT_REJECTED] += 1
+                        break
+                c = c2
+                rx, ry, rz = x1, y1_, z1_
+                moved = True
+                if sch == SCHEME_EXACT:
+                    vn = vx * nx + vy * ny + vz * nz
+                    if vn < 0.0:
+                        vx, vy, vz, wx, wy, wz = wall_rebound(vx, vy, vz, wx, wy, wz, nx, ny,
+                                                              nz, ai, patch_en[p],
+                                                              patch_et[p], J)
+                stats[i, STAT_REBOUNDS] += 1
+            if fate[i] != ACTIVE:
+                break
+            if moved:
+                gap = -1.0      # moved by the last rebound: test again next step
+                l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+            else:
+                gap = min(d, wall_reach) - ai
+        rng[i] = st_rng
         r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
         v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
         omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
@@ -329,8 +371,9 @@ def empty_stats(n: int) -> np.ndarray:
 def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: float = 0.0,
                       kT: float = 0.0, force=None, torque=None, scheme=None,
                       patch_kind=None, patch_en=None, patch_et=None, wall_ptr=None,
-                      wall_idx=None, faxen: bool = True, rotation: bool = True,
-                      brownian_torque: bool = True, J: float = 0.4, stats=None) -> np.ndarray:
+                      wall_idx=None, wall_reach: float | None = None, faxen: bool = True,
+                      rotation: bool = True, brownian_torque: bool = True, J: float = 0.4,
+                      stats=None) -> np.ndarray:
     """Advance a ParticleSet in place by n_steps of dt [s] (thin wrapper of ``advance``).
 
     Args:
@@ -340,7 +383,8 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
         scheme: (N,) int8 integrate.SCHEME_*; exact OU if None.
         patch_kind / patch_en / patch_et: per-patch interaction (default: deposit on
             ``wall`` patches, escape elsewhere, e = et = 1).
-        wall_ptr, wall_idx: ``mesh.wall_candidates`` lists (built here if None).
+        wall_ptr, wall_idx: ``mesh.wall_candidates`` lists (built here if None), built for
+            radius wall_reach [m] (default: the largest particle radius).
 
     Returns:
         stats (N, N_STATS) counters.
@@ -358,8 +402,10 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
     patch_en = np.ones(npatch) if patch_en is None else np.asarray(patch_en, float)
     patch_et = np.ones(npatch) if patch_et is None else np.asarray(patch_et, float)
     if wall_ptr is None:
-        a_max = float(particles.a.max()) if n else 0.0
-        wall_ptr, wall_idx = wall_candidates(mesh, patch_kind != INTERACT_ESCAPE, a_max)
+        wall_reach = float(particles.a.max()) if n else 0.0
+        wall_ptr, wall_idx = wall_candidates(mesh, patch_kind != INTERACT_ESCAPE, wall_reach)
+    if wall_reach is None:
+        wall_reach = float(particles.a.max()) if n else 0.0
     stats = empty_stats(n) if stats is None else stats
     p = particles
     advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
@@ -368,5 +414,5 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
             p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
             p.a, p.m, p.inertia, force, torque, scheme,
             flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
-            J, stats)
+            J, float(wall_reach), stats)
     return stats

@@ -47,6 +47,7 @@ class Job:
     patch_et: np.ndarray
     wall_ptr: np.ndarray
     wall_idx: np.ndarray
+    wall_reach: float
     kT: float
     stats: np.ndarray
     diagnostics: dict
@@ -75,10 +76,17 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     else:
         probe = cfgmod.sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
         d = cfg.particle.diameter
-        dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
+        if getattr(d, "distribution", "fixed") == "fixed":
+            dmax = probe.max()
+        else:
+            dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
     wall_mask = kind != cfgmod.ESCAPE
-    wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, a_max)
+    # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
+    # particle move ~h/4 between nearest-wall searches
+    h_mean = float(np.cbrt(mesh.volume.mean()))
+    wall_reach = a_max + 0.25 * h_mean if a_max > 0 else 0.0
+    wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, wall_reach)
     tree = centroid_tree(mesh)
     a_of = _radius_sampler(cfg, rng)
     inj = cfg.injection
@@ -91,10 +99,12 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         pts = read_positions(inj.path)
         res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
     a = np.maximum(res.a, 0.0)
-    if np.any(a > a_max):
-        raise cfgmod.ConfigError(f"particle radius {a.max():.3g} m exceeds the bound {a_max:.3g}")
+    if a.size and a.max() > a_max:
+        # a rare draw beyond the bound: rebuild the lists for the actual largest radius
+        a_max = float(a.max())
+        wall_reach = a_max + 0.25 * h_mean
+        wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, wall_reach)
     rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
-    # tracers: give them a tiny nominal size so the struct is complete; a = 0 marks them
     particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
     # ids follow the request order (file line number), so they are stable
     particles.id[:] = res.index
@@ -117,7 +127,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
     diag = diagnostics(cfg, particles, U, tau, force, case)
     return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
-               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, kT,
+               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach, kT,
                empty_stats(n), diag)
 
 
@@ -196,7 +206,8 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
         advance_particles(m, job.flow, p, dt=dt, n_steps=n, t0=t, kT=job.kT, force=job.force,
                           torque=job.torque, scheme=job.scheme, patch_kind=job.patch_kind,
                           patch_en=job.patch_en, patch_et=job.patch_et, wall_ptr=job.wall_ptr,
-                          wall_idx=job.wall_idx, faxen=cfg.faxen, rotation=cfg.rotation,
+                          wall_idx=job.wall_idx, wall_reach=job.wall_reach,
+                          faxen=cfg.faxen, rotation=cfg.rotation,
                           brownian_torque=cfg.brownian_torque, stats=job.stats)
         done += n
         k += 1
