@@ -125,6 +125,12 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         scheme = choose_scheme(cfg.delta_t, tau, cfg.integrator).astype(np.int8)
     torque = np.zeros((n, 3))
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
+    if kT > 0 and n:
+        # Brownian particles start in equilibrium with the fluid: Maxwell-Boltzmann
+        # velocities about the injection velocity (and about Omega for the spin)
+        particles.v += rng.normal(size=(n, 3)) * np.sqrt(kT / particles.m)[:, None]
+        if cfg.rotation and cfg.brownian_torque:
+            particles.omega += rng.normal(size=(n, 3)) * np.sqrt(kT / particles.inertia)[:, None]
     diag = diagnostics(cfg, particles, U, tau, force, case)
     return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
                en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach, kT,
