@@ -181,6 +181,24 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     return run_dir, summary
 
 
+def format_diagnostics(d: dict) -> str:
+    """One line per particle diagnostic at injection (tau_p, dt/tau_p, Re_p, St)."""
+    if "tau_p_s" not in d:
+        return f"particles: {d.get('model', '?')} (massless: no tau_p, Re_p or St)"
+    lines = [
+        f"particles: {d['model']}; tau_p {d['tau_p_s']['min']:.3g}..{d['tau_p_s']['max']:.3g} s,"
+        f" dt/tau_p {d['dt_over_tau_p']['min']:.3g}..{d['dt_over_tau_p']['max']:.3g}",
+        f"  Re_p median {d['Re_p']['median']:.3g}, max {d['Re_p']['max']:.3g};"
+        f" Stokes median {d['Stokes']['median']:.3g}, max {d['Stokes']['max']:.3g};"
+        f" terminal slip max {d['terminal_slip_m_s']['max']:.3g} m/s",
+    ]
+    if d.get("diffusivity_m2_s"):
+        lines.append(f"  Brownian diffusivity (median) {d['diffusivity_m2_s']:.3g} m^2/s")
+    for w in d.get("warnings", []):
+        lines.append(f"  WARNING: {w}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code (0 ok, 2 user error)."""
     args = build_parser().parse_args(argv)
@@ -196,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(format_summary(summary))
+    print(format_diagnostics(summary.get("particles", {})))
     print(f"output: {run_dir}")
     if not args.quiet:
         print(json.dumps(summary.get("timings", {}), indent=None))

@@ -25,6 +25,9 @@ __all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_fa
 
 log = logging.getLogger(__name__)
 
+# bump when the vertex-value scheme changes, so cached fields are rebuilt
+FIELDS_VERSION = 2
+
 
 @dataclass
 class LoadedCase:
@@ -92,7 +95,7 @@ def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
 
 
 def _file_hash(paths: list[Path]) -> str:
-    h = hashlib.sha1()
+    h = hashlib.sha1(f"cfpd-fields-v{FIELDS_VERSION}".encode())
     for p in paths:
         h.update(p.name.encode())
         h.update(p.read_bytes())

@@ -31,7 +31,7 @@ DIRICHLET_BCS = {
     "pressureInletVelocity", "translatingWallVelocity",
 }
 
-_TIKHONOV = 1e-3
+_TIKHONOV = 1e-6
 
 
 def face_centres(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
