@@ -21,7 +21,7 @@ from .foam import LoadedCase
 from .forces import gravity_buoyancy
 from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
-from .integrate import SCHEME_TRACER, choose_scheme
+from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import centroid_tree, wall_candidates
 from .particles import ACTIVE, ParticleSet, make_particles
 
@@ -126,11 +126,15 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     torque = np.zeros((n, 3))
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
     if kT > 0 and n:
-        # Brownian particles start in equilibrium with the fluid: Maxwell-Boltzmann
-        # velocities about the injection velocity (and about Omega for the spin)
-        particles.v += rng.normal(size=(n, 3)) * np.sqrt(kT / particles.m)[:, None]
+        # Brownian particles whose inertia is resolved start in equilibrium with the fluid:
+        # Maxwell-Boltzmann velocities about the injection velocity (and spins about Omega).
+        # In the overdamped scheme the velocity is the drift and carries no thermal part.
+        ex = scheme == SCHEME_EXACT
+        k = int(ex.sum())
+        particles.v[ex] += rng.normal(size=(k, 3)) * np.sqrt(kT / particles.m[ex])[:, None]
         if cfg.rotation and cfg.brownian_torque:
-            particles.omega += rng.normal(size=(n, 3)) * np.sqrt(kT / particles.inertia)[:, None]
+            particles.omega[ex] += (rng.normal(size=(k, 3))
+                                    * np.sqrt(kT / particles.inertia[ex])[:, None])
     diag = diagnostics(cfg, particles, U, tau, force, case)
     return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
                en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach, kT,
