@@ -30,7 +30,7 @@ import numba as nb
 import numpy as np
 
 from .collide import wall_rebound
-from .flow import omega_at, velocity_at
+from .flow import velocity_at
 from .integrate import (
     SCHEME_EXACT,
     SCHEME_OVERDAMPED,
@@ -81,7 +81,7 @@ def _fluid_velocity(geo, uvt, lapU, c, x, y, z, faxen_a2_6):
 @nb.njit(cache=True, parallel=True)
 def advance(
     geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_ptr, wall_idx,
-    uvt, G_vert, lapU,
+    uvt, ovt, lapU,
     patch_kind, patch_en, patch_et,
     r, v, omega, q, cell, fate, patch, t_fate, rng,
     a, m, inertia, force, torque, scheme,
@@ -200,7 +200,7 @@ def advance(
                     dz = gz * dt + s_r * z3
                     vx, vy, vz = gx, gy, gz
                 if do_rot:
-                    ox, oy, oz = omega_at(G_vert, tets, c, l0, l1, l2, l3)
+                    ox, oy, oz = velocity_at(ovt, c, l1, l2, l3)
                     ox += tx
                     oy += ty
                     oz += tz
@@ -409,7 +409,7 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
     stats = empty_stats(n) if stats is None else stats
     p = particles
     advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
-            mesh.bface_xyz, wall_ptr, wall_idx, flow.uvt, flow.G_vert, flow.lapU,
+            mesh.bface_xyz, wall_ptr, wall_idx, flow.uvt, flow.ovt, flow.lapU,
             np.asarray(patch_kind, np.int8), patch_en, patch_et,
             p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
             p.a, p.m, p.inertia, force, torque, scheme,

@@ -33,6 +33,8 @@ class FrozenFlow:
         G_vert: (P, 9) velocity gradient dU_i/dx_j at the vertices, row-major [1/s].
         uvt: (C, 12) per-tet velocity data (module docstring) [m/s].
         lapU: (C, 3) Laplacian of U, constant per tet [1/(m s)].
+        ovt: (C, 12) per-tet fluid angular velocity Omega = curl U / 2, in the layout of
+            ``uvt`` (linear in each tet, from the vertex gradients) [rad/s].
         rho: fluid density [kg/m^3]; mu: dynamic viscosity [Pa s].
     """
 
@@ -40,6 +42,7 @@ class FrozenFlow:
     G_vert: np.ndarray
     uvt: np.ndarray
     lapU: np.ndarray
+    ovt: np.ndarray
     rho: float
     mu: float
 
@@ -65,8 +68,12 @@ def build_flow(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray, rho: float
     # d G_ij / d x_l = sum_k dG[k, ij] minv[k, l]
     dgdx = np.einsum("ckm,ckl->cml", dg, minv).reshape(-1, 3, 3, 3)   # (C, i, j, l)
     lap = np.einsum("cijj->ci", dgdx)
+    om = vorticity_half(G_vert.reshape(-1, 3, 3))[mesh.tets]      # (C, 4, 3)
+    ovt = np.empty((mesh.n_tets, 12))
+    ovt[:, :3] = om[:, 0]
+    ovt[:, 3:] = (om[:, 1:] - om[:, :1]).reshape(-1, 9)
     return FrozenFlow(U_vert=U_vert, G_vert=G_vert, uvt=uvt, lapU=np.ascontiguousarray(lap),
-                      rho=float(rho), mu=float(mu))
+                      ovt=ovt, rho=float(rho), mu=float(mu))
 
 
 @nb.njit(cache=True, inline="always")

@@ -190,7 +190,7 @@ def idle_fraction(window: float = 0.5) -> float:
 
 
 IDLE_MIN = float(os.environ.get("BENCH_IDLE_MIN", "0.9"))
-IDLE_WAIT = float(os.environ.get("BENCH_IDLE_WAIT", "90"))
+IDLE_WAIT = float(os.environ.get("BENCH_IDLE_WAIT", "30"))
 
 
 def wait_idle() -> float:
@@ -750,7 +750,14 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                         o_ = [r for r in t1 if r["rep"] == rp]
                         if f_ and o_ and f_[0]["wall_s"] > o_[0]["wall_s"]:
                             per_rep.append(psteps / (f_[0]["wall_s"] - o_[0]["wall_s"]))
+                    cpu_f = median([r.get("user_s", 0) + r.get("sys_s", 0) for r in full])
+                    cpu_1 = median([r.get("user_s", 0) + r.get("sys_s", 0) for r in t1])
                     row = {"solver": solver, "cores": c, "N": n, "dt": dt, "reps": len(reps),
+                           "tracking_cpu_s": cpu_f - cpu_1,
+                           "particle_steps_per_cpu_s": psteps / (cpu_f - cpu_1)
+                           if cpu_f > cpu_1 else None,
+                           "idle_before_min": min(r.get("idle_before", 1) for r in full + t1),
+                           "cpu_percent_full": median([r.get("cpu_percent") for r in full]),
                            "T1_s": t1m, "Tfull_s": tf, "tracking_s": track,
                            "particle_steps": psteps,
                            "particle_steps_per_s": psteps / track if track > 0 else None,
@@ -920,11 +927,14 @@ def tables(res: dict) -> str:
     L_.append("tracking = median(T200) − median(T1) (wall time of steps 2..200); "
               "M p-steps/s = N·199 / tracking. own clock = cfpd's tracking_s timer (200-step "
               "run minus 1-step run) / OpenFOAM's ExecutionTime (CPU time of the master rank, "
-              "end of step 1 to end of step 200). ratio = cfpd / OpenFOAM at equal cores.\n")
+              "end of step 1 to end of step 200). ratio = cfpd / OpenFOAM at equal cores. "
+              "p-steps/CPU-s = N·199 / (user+sys CPU of T200 − T1, GNU time), robust "
+              "to other jobs on the machine for 1 core. idle before = lowest CPU idle "
+              "fraction measured just before the runs of the row (the VM is shared).\n")
     L_.append("| solver | cores | N | Δt [s] | T1 [s] | T200 [s] | tracking [s] | "
-              "**M p-steps/s** (per rep) | own-clock M/s | ratio | crossings/p-step | "
+              "**M p-steps/s** (per rep) | own-clock M/s | M p-steps/CPU-s | ratio | idle before | crossings/p-step | "
               "peak RSS [MiB] | fates |")
-    L_.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    L_.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for h in res["headline"]:
         per = ", ".join(f"{x / 1e6:.2f}" for x in h["particle_steps_per_s_per_rep"])
         if h["solver"] == "openfoam":
@@ -946,10 +956,13 @@ def tables(res: dict) -> str:
             f"| {name} | {h['cores']} | {h['N']:,} | {h['dt']:g} | {h['T1_s']:.2f} | "
             f"{h['Tfull_s']:.2f} | {h['tracking_s']:.3f} | **{fmt_rate(h['particle_steps_per_s'])}**"
             f" ({per}) | {fmt_rate(h.get('particle_steps_per_s_internal'))} | "
-            f"{h['ratio_vs_openfoam']:.1f}× | " if h.get("ratio_vs_openfoam") else
+            f"{fmt_rate(h.get('particle_steps_per_cpu_s'))} | "
+            f"{h['ratio_vs_openfoam']:.1f}× | {h['idle_before_min']:.0%} | "
+            if h.get("ratio_vs_openfoam") else
             f"| {name} | {h['cores']} | {h['N']:,} | {h['dt']:g} | {h['T1_s']:.2f} | "
             f"{h['Tfull_s']:.2f} | {h['tracking_s']:.3f} | **{fmt_rate(h['particle_steps_per_s'])}**"
-            f" ({per}) | {fmt_rate(h.get('particle_steps_per_s_internal'))} | – | ")
+            f" ({per}) | {fmt_rate(h.get('particle_steps_per_s_internal'))} | "
+            f"{fmt_rate(h.get('particle_steps_per_cpu_s'))} | – | {h['idle_before_min']:.0%} | ")
         L_[-1] += (f"{h['face_crossings_per_particle_step']:.3f} | " if
                    h.get("face_crossings_per_particle_step") is not None else "– | ")
         L_[-1] += f"{h['peak_rss_MiB']:.0f} | {fate} |"
