@@ -210,12 +210,12 @@ def wait_idle() -> float:
     return idle
 
 
-def timed(cmd, cwd, env, logfile: Path) -> dict:
+def timed(cmd, cwd, env, logfile: Path, wait: bool = True) -> dict:
     """Run under GNU time -v; wall time from perf_counter around the process."""
     tfile = logfile.with_suffix(".time")
     full = ["/usr/bin/time", "-v", "-o", str(tfile)] + [str(c) for c in cmd]
     subprocess.run(["sync"])
-    idle = wait_idle()
+    idle = wait_idle() if wait else idle_fraction()
     t0 = time.perf_counter()
     with open(logfile, "w") as f:
         rc = subprocess.call(full, cwd=cwd, env=env, stdout=f, stderr=subprocess.STDOUT)
@@ -537,7 +537,7 @@ def cfpd_run(a, d: Path, n: int, dt: float, steps: int, threads: int, kind: str,
            "--dt", repr(dt), "--end-time", repr(end), "--write-interval", repr(end),
            "--threads", str(threads), "--name", name, "--overwrite", "--no-progress"] \
         + cfpd_args(model, dp, wall) + (["--no-cache"] if no_cache else [])
-    res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf)
+    res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, wait=table != "warmup")
     rec = {"solver": "cfpd", "table": table, "cores": threads, "kind": kind, "N": n, "dt": dt,
            "steps": steps, "rep": rep, "model": model, "dp": dp, "wall": wall,
            "no_cache": no_cache, **res}
