@@ -78,54 +78,64 @@ def vertex_values(
     k = cell_values.shape[1]
     centres = points[tets].mean(axis=1)
 
-    # samples: (vertex, position, value) pairs
-    sv = [tets.ravel()]
-    sx = [np.repeat(centres, 4, axis=0)]
-    sf = [np.repeat(cell_values, 4, axis=0)]
-    soft = ~bface_dirichlet
-    if soft.any():
-        fc = face_centres(points, bfaces[soft])
-        sv.append(bfaces[soft].ravel())
-        sx.append(np.repeat(fc, 3, axis=0))
-        sf.append(np.repeat(bface_values[soft], 3, axis=0))
-    sv = np.concatenate(sv)
-    dx = np.concatenate(sx) - points[sv]
-    fv = np.concatenate(sf)
-    if cell_grad is not None:
-        gs = [np.repeat(cell_grad.reshape(-1, k, 3), 4, axis=0)]
-        if soft.any():
-            gs.append(np.repeat(bface_grad.reshape(-1, k, 3)[soft], 3, axis=0))
-        gs = np.concatenate(gs)
-        gm = 0.5 * (gs + vert_grad.reshape(-1, k, 3)[sv])
-        fv = fv - np.einsum("nkj,nj->nk", gm, dx)   # dx = x_sample - x_v
-        dx_fit = np.zeros_like(dx)
-    else:
-        dx_fit = dx
+    # samples: (vertex, position, source) triples; values are gathered one component
+    # at a time from their source (cell or soft boundary face) to keep memory low
+    soft = np.flatnonzero(~bface_dirichlet)
+    n_cs = 4 * tets.shape[0]
+    sv = np.concatenate([tets.ravel(), bfaces[soft].ravel()])
+    src_cell = np.repeat(np.arange(tets.shape[0]), 4)
+    src_face = np.repeat(soft, 3)
+    dx = np.empty((sv.size, 3))
+    dx[:n_cs] = centres[src_cell]
+    dx[n_cs:] = face_centres(points, bfaces[src_face]) if soft.size else 0.0
+    dx -= points[sv]                              # x_sample - x_vertex
     d2 = np.einsum("ij,ij->i", dx, dx)
     w = 1.0 / np.maximum(d2, 1e-300)
+    corrected = cell_grad is not None
+    if corrected:
+        g_c = cell_grad.reshape(-1, k, 3)
+        g_f = bface_grad.reshape(-1, k, 3)
+        g_v = vert_grad.reshape(-1, k, 3)
 
-    # normal equations of the weighted fit in the basis (1, dx/h), h = local scale
+    def sample_values(c: int) -> np.ndarray:
+        f = np.concatenate([cell_values[src_cell, c], bface_values[src_face, c]])
+        if corrected:
+            # trapezoidal Taylor step to the vertex: f - (g_s + g_v)/2 . (x_s - x_v)
+            for j in range(3):
+                g = np.concatenate([g_c[src_cell, c, j], g_f[src_face, c, j]]) + g_v[sv, c, j]
+                f -= 0.5 * g * dx[:, j]
+        return f
+
+    # normal equations of the weighted fit in the basis (1, dx/h), h = local scale; with
+    # corrected samples the values are already carried to the vertex, so only the mean
+    # is fitted (the gradient rows reduce to the Tikhonov term and give 0)
     wsum = np.bincount(sv, weights=w, minlength=n_pts)
     h = np.sqrt(np.bincount(sv, weights=w * d2, minlength=n_pts) / np.maximum(wsum, 1e-300))
     h = np.where(h > 0, h, 1.0)
-    basis = np.empty((sv.size, 4))
-    basis[:, 0] = 1.0
-    basis[:, 1:] = dx_fit / h[sv, None]
-    A = np.zeros((n_pts, 4, 4))
-    for i in range(4):
-        for j in range(i, 4):
-            A[:, i, j] = np.bincount(sv, weights=w * basis[:, i] * basis[:, j], minlength=n_pts)
-            A[:, j, i] = A[:, i, j]
-    for i in range(1, 4):
-        A[:, i, i] += _TIKHONOV * wsum
-    rhs = np.zeros((n_pts, 4, k))
-    for i in range(4):
-        wb = w * basis[:, i]
-        for c in range(k):
-            rhs[:, i, c] = np.bincount(sv, weights=wb * fv[:, c], minlength=n_pts)
-    used = wsum > 0
     out = np.zeros((n_pts, k))
-    out[used] = np.linalg.solve(A[used], rhs[used])[:, 0, :]
+    used = wsum > 0
+    if corrected:
+        for c in range(k):
+            out[used, c] = (np.bincount(sv, weights=w * sample_values(c), minlength=n_pts)[used]
+                            / wsum[used])
+    else:
+        basis = np.empty((sv.size, 4))
+        basis[:, 0] = 1.0
+        basis[:, 1:] = dx / h[sv, None]
+        A = np.zeros((n_pts, 4, 4))
+        for i in range(4):
+            for j in range(i, 4):
+                A[:, i, j] = np.bincount(sv, weights=w * basis[:, i] * basis[:, j],
+                                         minlength=n_pts)
+                A[:, j, i] = A[:, i, j]
+        for i in range(1, 4):
+            A[:, i, i] += _TIKHONOV * wsum
+        rhs = np.zeros((n_pts, 4, k))
+        for c in range(k):
+            wf = w * sample_values(c)
+            for i in range(4):
+                rhs[:, i, c] = np.bincount(sv, weights=wf * basis[:, i], minlength=n_pts)
+        out[used] = np.linalg.solve(A[used], rhs[used])[:, 0, :]
 
     # Dirichlet override, highest priority per vertex
     if bface_dirichlet.any():

@@ -21,6 +21,7 @@
 #   setWallPatches patch...       set patches in constant/polyMesh/boundary to
 #                                 type wall (and drop gmshToFoam's physicalType)
 #   checkNoDefaultFaces           stop if gmshToFoam left a defaultFaces patch
+#   checkPatches patch...         stop unless each listed patch exists with faces
 #   checkMeshOK [log]             stop unless checkMesh printed "Mesh OK."
 #   checkResiduals log field=tol...
 #                                 stop unless the initial residuals of all the
@@ -183,6 +184,29 @@ checkNoDefaultFaces() {
         foamDie "the mesh has a 'defaultFaces' patch with $n faces: boundary faces that are in" \
                 "no physical surface of the .geo (the 0/ fields have no condition for it)"
     fi
+}
+
+# checkPatches patch...: stop unless every listed patch exists with faces.
+# (A physical surface that selects nothing in the .geo does not make gmsh or
+# checkMesh fail; its faces just end up in another patch, and the solver then
+# ignores the boundaryField entry of the missing patch.)
+checkPatches() {
+    local p n
+    [ -f "$_foamBoundary" ] || foamDie "checkPatches: no $_foamBoundary"
+    for p in "$@"; do
+        n=$(foamDictionary "$_foamBoundary" -entry "entry0/$p/nFaces" -value 2>/dev/null) \
+            || foamDie "the mesh has no patch '$p' (patches: $(_foamPatchNames))"
+        [ "$n" -gt 0 ] 2>/dev/null || foamDie "patch '$p' has no faces ($n)"
+    done
+    foamLog "    patches: $(_foamPatchNames)"
+}
+
+_foamPatchNames() {
+    local p out=""
+    for p in $(foamDictionary "$_foamBoundary" -entry entry0 -keywords 2>/dev/null); do
+        out="$out $p($(foamDictionary "$_foamBoundary" -entry "entry0/$p/nFaces" -value 2>/dev/null) faces)"
+    done
+    printf '%s' "${out# }"
 }
 
 checkMeshOK() {

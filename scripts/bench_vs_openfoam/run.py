@@ -107,6 +107,9 @@ def parse_args(argv=None):
                    help="run cfpd_foam from the live working tree instead of a snapshot "
                         "copied at the start (the snapshot keeps all runs on the same code)")
     p.add_argument("--no-openfoam", action="store_true", help="skip the OpenFOAM runs")
+    p.add_argument("--keep-runs", action="store_true",
+                   help="append to the work dir's runs.jsonl instead of starting a new one; "
+                        "the report uses the last record of every run (e.g. redo some stages)")
     a = p.parse_args(argv)
     a.reps = a.reps or (1 if a.quick else 3)
     a.extra_reps = a.extra_reps or (1 if a.quick else 3)
@@ -193,29 +196,31 @@ IDLE_MIN = float(os.environ.get("BENCH_IDLE_MIN", "0.9"))
 IDLE_WAIT = float(os.environ.get("BENCH_IDLE_WAIT", "30"))
 
 
-def wait_idle() -> float:
-    """The machine is shared: wait (up to BENCH_IDLE_WAIT s) until the CPUs are at least
-    BENCH_IDLE_MIN idle before a timed run; returns the idle fraction measured last."""
+def wait_idle(cores: int) -> float:
+    """The machine is shared: wait (up to BENCH_IDLE_WAIT s) until enough CPUs are idle for
+    a run on `cores` cores (idle fraction >= BENCH_IDLE_MIN * cores / ncpu: one free core
+    is enough for a serial run); returns the idle fraction measured last."""
+    need = IDLE_MIN * min(1.0, cores / (os.cpu_count() or 1))
     t_end = time.perf_counter() + IDLE_WAIT
     idle = idle_fraction()
     waited = False
-    while idle < IDLE_MIN and time.perf_counter() < t_end:
+    while idle < need and time.perf_counter() < t_end:
         if not waited:
-            log(f"    waiting for idle CPUs (idle {idle:.0%} < {IDLE_MIN:.0%}; other jobs)")
+            log(f"    waiting for idle CPUs (idle {idle:.0%} < {need:.0%}; other jobs)")
             waited = True
         time.sleep(2.0)
         idle = idle_fraction()
-    if idle < IDLE_MIN:
+    if idle < need:
         log(f"    machine still busy after {IDLE_WAIT:.0f} s (idle {idle:.0%}); running anyway")
     return idle
 
 
-def timed(cmd, cwd, env, logfile: Path, wait: bool = True) -> dict:
+def timed(cmd, cwd, env, logfile: Path, wait: bool = True, cores: int = 1) -> dict:
     """Run under GNU time -v; wall time from perf_counter around the process."""
     tfile = logfile.with_suffix(".time")
     full = ["/usr/bin/time", "-v", "-o", str(tfile)] + [str(c) for c in cmd]
     subprocess.run(["sync"])
-    idle = wait_idle() if wait else idle_fraction()
+    idle = wait_idle(cores) if wait else idle_fraction()
     t0 = time.perf_counter()
     with open(logfile, "w") as f:
         rc = subprocess.call(full, cwd=cwd, env=env, stdout=f, stderr=subprocess.STDOUT)
@@ -480,7 +485,7 @@ def foam_run(a, d: Path, n: int, dt: float, steps: int, np_: int, kind: str, rep
     else:
         cmd = ["mpirun", "-np", str(np_)] + (["--allow-run-as-root"] if os.geteuid() == 0
                                              else []) + [SOLVER, "-parallel"]
-    res = timed(cmd, d, env, logf)
+    res = timed(cmd, d, env, logf, cores=np_)
     rec = {"solver": "openfoam", "cores": np_, "kind": kind, "N": n, "dt": dt, "steps": steps,
            "rep": rep, **res, **parse_foam_log(logf, steps)}
     if steps > 0:
@@ -537,7 +542,8 @@ def cfpd_run(a, d: Path, n: int, dt: float, steps: int, threads: int, kind: str,
            "--dt", repr(dt), "--end-time", repr(end), "--write-interval", repr(end),
            "--threads", str(threads), "--name", name, "--overwrite", "--no-progress"] \
         + cfpd_args(model, dp, wall) + (["--no-cache"] if no_cache else [])
-    res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, wait=table != "warmup")
+    res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, wait=table != "warmup",
+                cores=threads)
     rec = {"solver": "cfpd", "table": table, "cores": threads, "kind": kind, "N": n, "dt": dt,
            "steps": steps, "rep": rep, "model": model, "dp": dp, "wall": wall,
            "no_cache": no_cache, **res}
@@ -698,8 +704,19 @@ def sweep_stage(a, rec: Recorder) -> None:
 
 
 # --------------------------------------------------------------------------- report
+def run_key(r: dict) -> tuple:
+    return tuple(r.get(k) for k in ("solver", "table", "kind", "N", "dt", "steps", "cores",
+                                    "rep", "model", "dp", "wall", "no_cache"))
+
+
 def load_runs(path: Path) -> list[dict]:
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    """The records of runs.jsonl; of repeated runs (--keep-runs) the last one."""
+    last = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            last[run_key(r)] = r
+    return list(last.values())
 
 
 def sel(runs, **kw):
@@ -1062,7 +1079,7 @@ def main(argv=None) -> int:
     runs_file = a.work / "runs.jsonl"
     meta_file = a.work / "meta.json"
     if a.stages != {"report"}:
-        if runs_file.exists():
+        if runs_file.exists() and not a.keep_runs:
             runs_file.rename(a.work / f"runs.{int(time.time())}.jsonl.old")
         rec = Recorder(runs_file)
         if "flow" in a.stages and not a.flow_case:
@@ -1093,6 +1110,9 @@ def main(argv=None) -> int:
             "nproc": os.cpu_count(), "python": sys.version.split()[0],
             "cfpd": a.cfpd_info, "command": " ".join(sys.argv),
         }
+        if a.keep_runs and meta_file.is_file():
+            old = json.loads(meta_file.read_text())
+            meta["previous_invocations"] = old.pop("previous_invocations", []) + [old]
         meta_file.write_text(json.dumps(meta, indent=1))
         if "cold" in a.stages:
             cold_stage(a, rec)
