@@ -2,7 +2,7 @@
 // x: flow direction, 0 (inlet) .. Lx (outlet); y: width 0 .. W; z: height 0 .. H
 // (the floor is z = 0; gravity is -z).
 //
-// Parameters (override on the command line, e.g. gmsh -3 -setnumber h 6.6e-5 channel.geo):
+// Parameters (override on the command line, e.g. gmsh -3 -setnumber h 6.8e-5 channel.geo):
 //   Lx, W, H  channel length, width, height [m]
 //   h         uniform target tet edge length [m]
 //             (coarse 1.0e-4 -> 47,839 tets, medium 6.8e-5 -> 148,093, fine 3.57e-5 -> 995,207;
