@@ -86,7 +86,7 @@ def advance(
     r, v, omega, q, cell, fate, patch, t_fate, rng,
     a, m, inertia, force, torque, scheme,
     mu, kT, dt, n_steps, t0, faxen, rotation, brownian, brownian_torque, J,
-    wall_reach, stats,
+    wall_reach, order, stats,
 ):
     """Advance all ACTIVE particles by n_steps steps of dt [s] from time t0 [s].
 
@@ -98,14 +98,16 @@ def advance(
     ``mesh.wall_candidates``; patch_kind / patch_en / patch_et (n_patches,) interactions.
     Scalars: mu [Pa s], kT [J], faxen, rotation, brownian, brownian_torque flags, J = I/(m a^2),
     wall_reach [m]: the radius the wall lists were built for (every wall face within
-    wall_reach of any point of a tet is listed for it).
+    wall_reach of any point of a tet is listed for it).  order (N,): the processing order
+    (particles sorted by tet, so that consecutive particles of one thread share cached tets).
 
     Wall contact is tested with a skin: each particle keeps a lower bound of its gap to the
     nearest wall (min(d, wall_reach) - a), reduced by its displacement every step, and the
     nearest wall face is searched only when the bound reaches zero.
     """
     n = r.shape[0]
-    for i in nb.prange(n):
+    for k_ord in nb.prange(n):
+        i = order[k_ord]
         if fate[i] != ACTIVE:
             continue
         c = cell[i]
@@ -414,5 +416,5 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
             p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
             p.a, p.m, p.inertia, force, torque, scheme,
             flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
-            J, float(wall_reach), stats)
+            J, float(wall_reach), np.argsort(p.cell, kind="stable"), stats)
     return stats

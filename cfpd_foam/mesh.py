@@ -41,7 +41,7 @@ WALK_BOUNDARY = 1
 WALK_FAILED = 2
 
 BARY_TOL = 1e-10
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass
@@ -62,6 +62,8 @@ class TetMesh:
         bface_xyz: (B, 9) float64 triangle vertex coordinates (x_a, x_b, x_c).
         patch_names: list of patch names; patch_types: their polyMesh types.
         centroids: (C, 3) tet centroids [m].
+        tet_cell: (C,) int64 index of each tet's cell in the source mesh (OpenFOAM's cell
+            order; tets are renumbered along a space-filling curve for memory locality).
     """
 
     points: np.ndarray
@@ -77,6 +79,7 @@ class TetMesh:
     centroids: np.ndarray
     patch_names: list
     patch_types: list
+    tet_cell: np.ndarray
 
     @property
     def n_tets(self) -> int:
@@ -102,6 +105,7 @@ def build_tetmesh(
     bface_tet: np.ndarray,
     patch_names: list,
     patch_types: list,
+    tet_cell: np.ndarray | None = None,
 ) -> TetMesh:
     """Precompute barycentric inverses, volumes, centroids and boundary-face geometry.
 
@@ -140,6 +144,50 @@ def build_tetmesh(
         centroids=cent,
         patch_names=list(patch_names),
         patch_types=list(patch_types),
+        tet_cell=(np.arange(tets.shape[0], dtype=np.int64) if tet_cell is None
+                  else np.asarray(tet_cell, dtype=np.int64)),
+    )
+
+
+def morton_order(x: np.ndarray) -> np.ndarray:
+    """Permutation sorting points (N, 3) along a Morton (Z-order) curve, 21 bits per axis."""
+    lo = x.min(axis=0)
+    span = np.maximum(x.max(axis=0) - lo, 1e-300)
+    q = ((x - lo) / span * (2**21 - 1)).astype(np.uint64)
+
+    def spread(v):
+        v = v & np.uint64(0x1FFFFF)
+        v = (v | (v << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+        v = (v | (v << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+        v = (v | (v << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+        v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+        v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
+        return v
+
+    key = spread(q[:, 0]) | (spread(q[:, 1]) << np.uint64(1)) | (spread(q[:, 2]) << np.uint64(2))
+    return np.argsort(key, kind="stable")
+
+
+def renumber_for_locality(mesh: TetMesh) -> TetMesh:
+    """The same mesh with its tets in Morton order of their centroids.
+
+    Tets that are close in space become close in memory, so a particle's walk (and the
+    particles of one thread, which are processed in tet order) mostly hit the cache.
+    ``tet_cell`` keeps the map to the source mesh's cells.
+    """
+    perm = morton_order(mesh.centroids)
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(perm.size)
+    nb = mesh.neighbours[perm]
+    nb = np.where(nb >= 0, inv[np.maximum(nb, 0)], nb)
+    return TetMesh(
+        points=mesh.points, tets=np.ascontiguousarray(mesh.tets[perm]),
+        neighbours=np.ascontiguousarray(nb), geo=np.ascontiguousarray(mesh.geo[perm]),
+        volume=mesh.volume[perm], bfaces=mesh.bfaces, bface_patch=mesh.bface_patch,
+        bface_tet=inv[mesh.bface_tet], bface_normal=mesh.bface_normal,
+        bface_xyz=mesh.bface_xyz, centroids=np.ascontiguousarray(mesh.centroids[perm]),
+        patch_names=mesh.patch_names, patch_types=mesh.patch_types,
+        tet_cell=mesh.tet_cell[perm],
     )
 
 
@@ -368,16 +416,20 @@ def wall_candidates(mesh: TetMesh, wall_patch_mask: np.ndarray, a_max: float
     rc = np.linalg.norm(x - mesh.centroids[:, None], axis=2).max(axis=1)
     tree = cKDTree(fc)
     reach = rc + a_max + rf.max()
-    d1, _ = tree.query(mesh.centroids, k=1)
+    d1, _ = tree.query(mesh.centroids, k=1, distance_upper_bound=float(reach.max()),
+                       workers=-1)
     near = np.flatnonzero(d1 <= reach)
-    lists = tree.query_ball_point(mesh.centroids[near], r=reach[near])
-    counts = np.zeros(n, dtype=np.int64)
-    counts[near] = [len(li) for li in lists]
+    # all (tet, face) pairs within the largest reach, vectorised, then the per-tet reach
+    pairs = cKDTree(mesh.centroids[near]).sparse_distance_matrix(
+        tree, float(reach[near].max()) if near.size else 0.0, output_type="ndarray")
+    rows = near[pairs["i"]]
+    keep = pairs["v"] <= reach[rows]
+    rows, cols = rows[keep], pairs["j"][keep]
+    order = np.argsort(rows * np.int64(wf.size) + cols)
+    rows, cols = rows[order], cols[order]
     ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    idx = np.empty(ptr[-1], dtype=np.int64)
-    for c, li in zip(near, lists, strict=True):
-        idx[ptr[c]:ptr[c + 1]] = wf[np.asarray(li, dtype=np.int64)]
+    np.cumsum(np.bincount(rows, minlength=n), out=ptr[1:])
+    idx = wf[cols].astype(np.int64)
     # exact filter: keep faces whose distance to the tet's bounding sphere <= a_max
     return _filter_candidates(ptr, idx, mesh, rc, a_max)
 

@@ -16,7 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from ..flow import FrozenFlow, build_flow
-from ..mesh import TetMesh, build_tetmesh, load_tetmesh, mesh_hash, save_tetmesh
+from ..mesh import (
+    TetMesh,
+    build_tetmesh,
+    load_tetmesh,
+    mesh_hash,
+    renumber_for_locality,
+    save_tetmesh,
+)
 from .case import FoamCase, FoamCaseError, read_case, select_time
 from .tets import tets_from_polymesh
 from .vertex_values import DIRICHLET_BCS, vertex_values
@@ -26,7 +33,7 @@ __all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_fa
 log = logging.getLogger(__name__)
 
 # bump when the vertex-value scheme changes, so cached fields are rebuilt
-FIELDS_VERSION = 2
+FIELDS_VERSION = 3
 
 
 @dataclass
@@ -36,7 +43,7 @@ class LoadedCase:
     Attributes:
         path: case directory; time: time directory read.
         mesh: the TetMesh; U_vert (P, 3) [m/s]; G_vert (P, 3, 3) dU_i/dx_j [1/s].
-        U_cells: (C, 3) cell-centre velocity (for diagnostics) [m/s].
+        U_cells: (C, 3) cell-centre velocity in the TetMesh's tet order [m/s].
         patch_bc: per patch, the U boundary condition type.
         from_cache: True when mesh and vertex values came from the cache.
     """
@@ -56,12 +63,15 @@ class LoadedCase:
 
 
 def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
-                         bface_tet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         bface_cell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Face values, Dirichlet flags and priorities of the boundary faces for one field.
 
     U: faces of Dirichlet conditions (fixedValue, noSlip -> 0, ...) are imposed; others
     (zeroGradient, slip, ...) are samples carrying their written value or the owner-cell
     value.  grad(U): every face is a sample (``calculated`` values as written).
+
+    Args:
+        bface_cell: (B,) the owner cell of each boundary face, in OpenFOAM's cell order.
 
     Returns:
         values (B, K), dirichlet (B,) bool, priority (B,) int (2 on wall patches).
@@ -70,7 +80,7 @@ def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
     k = 3 if field == "U" else 9
     cells = fd.cells.reshape(fd.cells.shape[0], -1)
     nb = bface_patch.size
-    values = cells[bface_tet].copy()
+    values = cells[bface_cell].copy()
     dirichlet = np.zeros(nb, dtype=bool)
     priority = np.ones(nb, dtype=np.int64)
     n_int = fc.neighbour.size
@@ -123,9 +133,10 @@ def tetmesh_from_case(fc: FoamCase) -> TetMesh:
         )
     topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
                               starts, sizes)
-    return build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
+    mesh = build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
                          topo.bface_tet, [p.name for p in fc.patches],
                          [p.type for p in fc.patches])
+    return renumber_for_locality(mesh)
 
 
 def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
@@ -134,11 +145,14 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
     grad U is reconstructed first (linear weighted least squares); U then uses it and the
     cell gradients for the curvature-corrected (trapezoidal Taylor) samples.
     """
-    gcells = fc.gradU.cells.reshape(-1, 9)
-    gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", mesh.bface_patch, mesh.bface_tet)
+    # cell values in the TetMesh's tet order
+    gcells = fc.gradU.cells.reshape(-1, 9)[mesh.tet_cell]
+    bcell = mesh.tet_cell[mesh.bface_tet]
+    gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", mesh.bface_patch, bcell)
     G = vertex_values(mesh.points, mesh.tets, gcells, mesh.bfaces, gvals, gdir, gpri)
-    uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, mesh.bface_tet)
-    U = vertex_values(mesh.points, mesh.tets, fc.U.cells, mesh.bfaces, uvals, udir, upri,
+    uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, bcell)
+    U = vertex_values(mesh.points, mesh.tets, fc.U.cells[mesh.tet_cell], mesh.bfaces, uvals,
+                      udir, upri,
                       cell_grad=gcells.reshape(-1, 3, 3), bface_grad=gvals.reshape(-1, 3, 3),
                       vert_grad=G.reshape(-1, 3, 3))
     return U, G.reshape(-1, 3, 3)
@@ -186,10 +200,11 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
             if not mpath.is_file():
                 save_tetmesh(mesh, mpath)
             if fkey:
-                np.savez(fpath, U_vert=U_vert, G_vert=G_vert, U_cells=fc.U.cells,
+                np.savez(fpath, U_vert=U_vert, G_vert=G_vert, U_cells=fc.U.cells[mesh.tet_cell],
                          bc_names=np.array(list(fc.U.patch_bc)),
                          bc_types=np.array(list(fc.U.patch_bc.values())))
         except OSError as exc:
             log.warning("cannot write cache in %s (%s); continuing without", cache_dir, exc)
-    return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells, fc.U.patch_bc, False)
+    return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells[mesh.tet_cell],
+                      fc.U.patch_bc, False)
 

@@ -193,14 +193,19 @@ def idle_fraction(window: float = 0.5) -> float:
 
 
 IDLE_MIN = float(os.environ.get("BENCH_IDLE_MIN", "0.9"))
-IDLE_WAIT = float(os.environ.get("BENCH_IDLE_WAIT", "30"))
+IDLE_WAIT = float(os.environ.get("BENCH_IDLE_WAIT", "60"))
+MAX_OTHER = float(os.environ.get("BENCH_MAX_OTHER", "0.15"))   # cores used by other jobs
+RETRIES = int(os.environ.get("BENCH_RETRIES", "3"))
+CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def wait_idle(cores: int) -> float:
     """The machine is shared: wait (up to BENCH_IDLE_WAIT s) until enough CPUs are idle for
     a run on `cores` cores (idle fraction >= BENCH_IDLE_MIN * cores / ncpu: one free core
     is enough for a serial run); returns the idle fraction measured last."""
-    need = IDLE_MIN * min(1.0, cores / (os.cpu_count() or 1))
+    # a job on the other core slows a serial run too (shared cache / memory bandwidth):
+    # ask for an idle machine whatever the core count
+    need = IDLE_MIN
     t_end = time.perf_counter() + IDLE_WAIT
     idle = idle_fraction()
     waited = False
@@ -221,13 +226,34 @@ def timed(cmd, cwd, env, logfile: Path, wait: bool = True, cores: int = 1) -> di
     full = ["/usr/bin/time", "-v", "-o", str(tfile)] + [str(c) for c in cmd]
     subprocess.run(["sync"])
     idle = wait_idle(cores) if wait else idle_fraction()
+    j0 = _cpu_times()
     t0 = time.perf_counter()
     with open(logfile, "w") as f:
         rc = subprocess.call(full, cwd=cwd, env=env, stdout=f, stderr=subprocess.STDOUT)
     wall = time.perf_counter() - t0
-    d = {"wall_s": wall, "rc": rc, "log": str(logfile), "idle_before": idle,
-         "idle_after": idle_fraction(0.3)}
+    j1 = _cpu_times()
+    d = {"wall_s": wall, "rc": rc, "log": str(logfile), "idle_before": idle}
     d.update(parse_time_v(tfile))
+    # CPU used by other processes during the run, in cores (busy machine time minus ours)
+    busy = ((j1[1] - j0[1]) - (j1[0] - j0[0])) / CLK_TCK
+    d["other_cores"] = max(0.0, (busy - d.get("user_s", 0) - d.get("sys_s", 0)) / wall)
+    return d
+
+
+def timed_clean(cmd, cwd, env, logfile: Path, cores: int, retry: bool = True) -> dict:
+    """timed() again (up to BENCH_RETRIES times) while other jobs used more than
+    BENCH_MAX_OTHER cores during the run; keeps the last attempt, flags it if still busy."""
+    attempts = []
+    for k in range(RETRIES + 1 if retry else 1):
+        d = timed(cmd, cwd, env, logfile, True, cores)
+        attempts.append(round(d["wall_s"], 3))
+        if d["other_cores"] <= MAX_OTHER or d["rc"] != 0:
+            break
+        if retry and k < RETRIES:
+            log(f"    other jobs used {d['other_cores']:.2f} cores during the run "
+                f"({d['wall_s']:.2f} s): again")
+    d["attempts_wall_s"] = attempts
+    d["contended"] = d["other_cores"] > MAX_OTHER
     return d
 
 
@@ -485,7 +511,7 @@ def foam_run(a, d: Path, n: int, dt: float, steps: int, np_: int, kind: str, rep
     else:
         cmd = ["mpirun", "-np", str(np_)] + (["--allow-run-as-root"] if os.geteuid() == 0
                                              else []) + [SOLVER, "-parallel"]
-    res = timed(cmd, d, env, logf, cores=np_)
+    res = timed_clean(cmd, d, env, logf, np_)
     rec = {"solver": "openfoam", "cores": np_, "kind": kind, "N": n, "dt": dt, "steps": steps,
            "rep": rep, **res, **parse_foam_log(logf, steps)}
     if steps > 0:
@@ -542,9 +568,13 @@ def cfpd_run(a, d: Path, n: int, dt: float, steps: int, threads: int, kind: str,
            "--dt", repr(dt), "--end-time", repr(end), "--write-interval", repr(end),
            "--threads", str(threads), "--name", name, "--overwrite", "--no-progress"] \
         + cfpd_args(model, dp, wall) + (["--no-cache"] if no_cache else [])
-    res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, wait=table != "warmup",
-                cores=threads)
-    rec = {"solver": "cfpd", "table": table, "cores": threads, "kind": kind, "N": n, "dt": dt,
+    if table == "warmup":
+        res = timed(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, False, threads)
+    else:
+        res = timed_clean(cmd, a.work, cfpd_env(a, threads, numba_cache), logf, threads,
+                          retry=table in ("headline", "extra", "startup"))
+    rec = {"solver": "cfpd", "source_sha1": a.cfpd_info["source_sha1"], "table": table,
+           "cores": threads, "kind": kind, "N": n, "dt": dt,
            "steps": steps, "rep": rep, "model": model, "dp": dp, "wall": wall,
            "no_cache": no_cache, **res}
     sfile = d / "postProcessing" / "cfpd" / name / "summary.json"
@@ -601,22 +631,24 @@ def snapshot_cfpd(a) -> None:
         info["git_status_cfpd_foam"] = st.splitlines()
     except OSError:
         pass
-    h = hashlib.sha1()
-    for p in sorted((REPO / "cfpd_foam").rglob("*.py")):
-        h.update(p.relative_to(REPO).as_posix().encode())
-        h.update(p.read_bytes())
-    info["source_sha1"] = h.hexdigest()
+    snap = a.work / "cfpd_snapshot"
     if a.no_snapshot:
         a.cfpd_root = REPO
         info["snapshot"] = None
     else:
-        snap = a.work / "cfpd_snapshot"
-        if snap.exists():
+        # --keep-runs continues a benchmark: keep its snapshot (the same code)
+        if snap.exists() and not (a.keep_runs and (snap / "cfpd_foam").is_dir()):
             shutil.rmtree(snap)
-        shutil.copytree(REPO / "cfpd_foam", snap / "cfpd_foam",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+        if not snap.exists():
+            shutil.copytree(REPO / "cfpd_foam", snap / "cfpd_foam",
+                            ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
         a.cfpd_root = snap
         info["snapshot"] = str(snap)
+    h = hashlib.sha1()
+    for p in sorted((a.cfpd_root / "cfpd_foam").rglob("*.py")):
+        h.update(p.relative_to(a.cfpd_root).as_posix().encode())
+        h.update(p.read_bytes())
+    info["source_sha1"] = h.hexdigest()
     a.cfpd_info = info
 
 
@@ -730,6 +762,10 @@ def sel(runs, **kw):
 def report(a, runs: list[dict], meta: dict) -> dict:
     res = {"meta": meta, "headline": [], "startup": [], "memory": {}, "extra": [],
            "sweep_N": [], "sweep_dt": [], "targets": {}, "problems": []}
+    shas = sorted({r["source_sha1"] for r in runs if r.get("source_sha1")})
+    if len(shas) > 1:
+        res["problems"].append(f"cfpd_foam runs from {len(shas)} source versions {shas}: "
+                               "rerun without --keep-runs")
     bad = [r for r in runs if not r.get("ok")]
     for r in bad:
         res["problems"].append(f"run failed: {r['solver']} {r['kind']} N={r['N']} "
@@ -756,34 +792,57 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                     reps = sorted({r["rep"] for r in full})
                     psteps = n * (STEPS - 1)
                     if solver == "openfoam":
-                        ps = [r["parcels_start_steps_2_on"] for r in full]
-                        psteps = int(median(ps))
-                    tf = median([r["wall_s"] for r in full])
-                    t1m = median([r["wall_s"] for r in t1])
-                    track = tf - t1m
+                        psteps = int(median([r["parcels_start_steps_2_on"] for r in full]))
+
+                    def clock(r):
+                        """The headline clock: process wall time for OpenFOAM (as the peer
+                        benchmark), cfpd's own tracking_s timer for cfpd_foam (its start-up
+                        noise, +-0.3 s, is larger than the 0.1 s tracking at N = 1e4)."""
+                        return r["wall_s"] if solver == "openfoam" else \
+                            r["summary"]["timings"]["tracking_s"]
+
+                    def xclock(r):
+                        """The cross-check clock: OpenFOAM's ExecutionTime (CPU time of the
+                        master rank, steps 2..200, already a difference); cfpd's wall."""
+                        return r.get("cpu_steps_2_on_s") if solver == "openfoam" else \
+                            r["wall_s"]
+
+                    track = median([clock(r) for r in full]) - median([clock(r) for r in t1])
                     per_rep = []
                     for rp in reps:
-                        f_ = [r for r in full if r["rep"] == rp]
-                        o_ = [r for r in t1 if r["rep"] == rp]
-                        if f_ and o_ and f_[0]["wall_s"] > o_[0]["wall_s"]:
-                            per_rep.append(psteps / (f_[0]["wall_s"] - o_[0]["wall_s"]))
+                        f_ = [clock(r) for r in full if r["rep"] == rp]
+                        o_ = [clock(r) for r in t1 if r["rep"] == rp]
+                        if f_ and o_ and f_[0] > o_[0]:
+                            per_rep.append(psteps / (f_[0] - o_[0]))
+                    if solver == "openfoam":
+                        xtrack = median([xclock(r) for r in full])
+                    else:
+                        xtrack = median([xclock(r) for r in full]) - \
+                            median([xclock(r) for r in t1])
                     cpu_f = median([r.get("user_s", 0) + r.get("sys_s", 0) for r in full])
                     cpu_1 = median([r.get("user_s", 0) + r.get("sys_s", 0) for r in t1])
+                    tf = median([r["wall_s"] for r in full])
+                    t1m = median([r["wall_s"] for r in t1])
                     row = {"solver": solver, "cores": c, "N": n, "dt": dt, "reps": len(reps),
-                           "tracking_cpu_s": cpu_f - cpu_1,
-                           "particle_steps_per_cpu_s": psteps / (cpu_f - cpu_1)
-                           if cpu_f > cpu_1 else None,
-                           "idle_before_min": min(r.get("idle_before", 1) for r in full + t1),
-                           "cpu_percent_full": median([r.get("cpu_percent") for r in full]),
+                           "clock": "process wall time" if solver == "openfoam"
+                           else "cfpd tracking_s",
                            "T1_s": t1m, "Tfull_s": tf, "tracking_s": track,
                            "particle_steps": psteps,
                            "particle_steps_per_s": psteps / track if track > 0 else None,
                            "particle_steps_per_s_per_rep": per_rep,
+                           "crosscheck_clock": "OpenFOAM ExecutionTime (CPU)"
+                           if solver == "openfoam" else "process wall time",
+                           "particle_steps_per_s_crosscheck": psteps / xtrack
+                           if xtrack and xtrack > 0 else None,
+                           "tracking_cpu_s": cpu_f - cpu_1,
+                           "particle_steps_per_cpu_s": psteps / (cpu_f - cpu_1)
+                           if cpu_f > cpu_1 else None,
+                           "contended_runs": sum(bool(r.get("contended")) for r in full + t1),
+                           "runs": len(full) + len(t1),
+                           "other_cores_max": max(r.get("other_cores", 0) for r in full + t1),
                            "peak_rss_MiB": median([r.get("max_rss_MiB") for r in full])}
                     if solver == "openfoam":
                         row["T0_s"] = median([r["wall_s"] for r in t0]) if t0 else None
-                        cpu = median([r.get("cpu_steps_2_on_s") for r in full])
-                        row["particle_steps_per_s_internal"] = psteps / cpu if cpu else None
                         lf = full[0]
                         row["fates"] = {"parcels_added": lf["parcels_added"],
                                         "parcels_at_end": lf["parcels_at_end"],
@@ -795,18 +854,12 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                             v["escape"] + v["stick"] for k, v in lf["fate"].items()
                             if isinstance(v, dict)) - lf["fate"].get("system_escape", 0)
                     else:
-                        # start-up of the 1-step run minus one step (cfpd cannot run 0 steps)
+                        # start-up = the 1-step run minus one step (cfpd cannot run 0 steps)
                         one = track / (STEPS - 1)
                         row["T0_s"] = t1m - one
                         nc = sel(runs, kind="t1_nocache", **base)
                         row["T0_nocache_s"] = (median([r["wall_s"] for r in nc]) - one) \
                             if nc else None
-                        internal = [r["summary"]["timings"]["tracking_s"] for r in full]
-                        internal1 = [r["summary"]["timings"]["tracking_s"] for r in t1]
-                        tr_int = median(internal) - median(internal1)
-                        row["tracking_internal_s"] = tr_int
-                        row["particle_steps_per_s_internal"] = psteps / tr_int \
-                            if tr_int > 0 else None
                         s = full[0]["summary"]
                         eng = s["engine"]
                         row["face_crossings_per_particle_step"] = eng["face_crossings"] / (
@@ -815,9 +868,9 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                                         "deposited": (s["deposited"] or {}).get("total"),
                                         "escaped": (s["escaped"] or {}).get("total"),
                                         "engine": eng}
-                        row["lost"] = s["injected"] - s["active"] - \
-                            (s["deposited"] or {}).get("total", 0) - \
-                            (s["escaped"] or {}).get("total", 0) + (n - s["injected"])
+                        row["lost"] = n - s["active"] - \
+                            ((s["deposited"] or {}).get("total") or 0) - \
+                            ((s["escaped"] or {}).get("total") or 0)
                         row["timings_1step"] = {k: median([r["summary"]["timings"][k]
                                                            for r in t1])
                                                 for k in t1[0]["summary"]["timings"]}
@@ -857,7 +910,7 @@ def report(a, runs: list[dict], meta: dict) -> dict:
             if len(pts) >= 2:
                 n0, n1 = min(pts), max(pts)
                 mem[f"{solver}_cores{c}"] = {"rss_MiB": pts, "kB_per_particle":
-                                             (pts[n1] - pts[n0]) * 1024 / (n1 - n0)}
+                                             max(0.0, (pts[n1] - pts[n0]) * 1024 / (n1 - n0))}
     sw = {r["N"]: r.get("max_rss_MiB") for r in sel(runs, table="sweepN", ok=True)}
     if len(sw) >= 2:
         n0, n1 = min(sw), max(sw)
@@ -941,48 +994,48 @@ def tables(res: dict) -> str:
               f"(+ working tree, source sha1 {m.get('cfpd', {}).get('source_sha1', '')[:10]})"
               f" · total {m.get('bench_wall_s', 0):.0f} s\n")
     L_.append("## 1. Drag + gravity, rebounding walls, 200 steps (both solvers)\n")
-    L_.append("tracking = median(T200) − median(T1) (wall time of steps 2..200); "
-              "M p-steps/s = N·199 / tracking. own clock = cfpd's tracking_s timer (200-step "
-              "run minus 1-step run) / OpenFOAM's ExecutionTime (CPU time of the master rank, "
-              "end of step 1 to end of step 200). ratio = cfpd / OpenFOAM at equal cores. "
-              "p-steps/CPU-s = N·199 / (user+sys CPU of T200 − T1, GNU time), robust "
-              "to other jobs on the machine for 1 core. idle before = lowest CPU idle "
-              "fraction measured just before the runs of the row (the VM is shared).\n")
+    L_.append("tracking = median(T200) − median(T1), i.e. steps 2..200, on the headline clock: "
+              "the process wall time for OpenFOAM (as the peer benchmark), cfpd_foam's own "
+              "tracking_s timer for cfpd_foam (it brackets the stepping loop; the process "
+              "start-up of cfpd varies by ±0.3 s, more than its whole tracking time at "
+              "N = 1e4). M p-steps/s = N·199 / tracking; per rep in brackets. cross-check = "
+              "the other clock: OpenFOAM's ExecutionTime (CPU of the master rank, steps "
+              "2..200) / cfpd's process wall time (T200 − T1). CPU-s = user+sys of T200 − T1 "
+              "(GNU time, all threads/ranks). ratio = cfpd / OpenFOAM at equal cores. busy = "
+              "runs of the row during which other jobs used > "
+              f"{MAX_OTHER} cores, after up to {RETRIES} retries (the VM is shared).\n")
     L_.append("| solver | cores | N | Δt [s] | T1 [s] | T200 [s] | tracking [s] | "
-              "**M p-steps/s** (per rep) | own-clock M/s | M p-steps/CPU-s | ratio | idle before | crossings/p-step | "
-              "peak RSS [MiB] | fates |")
+              "**M p-steps/s** (per rep) | cross-check M/s | M p-steps/CPU-s | **ratio** | "
+              "busy | crossings/p-step | peak RSS [MiB] | fates |")
     L_.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for h in res["headline"]:
         per = ", ".join(f"{x / 1e6:.2f}" for x in h["particle_steps_per_s_per_rep"])
+        f = h["fates"]
         if h["solver"] == "openfoam":
-            f = h["fates"]
             fate = (f"added {f['parcels_added']}, at end {f['parcels_at_end']}, "
                     f"lost {h['lost']}; escape/stick: "
                     + ", ".join(f"{k} {v['escape']}/{v['stick']}" if isinstance(v, dict)
                                 else f"{k} {v}" for k, v in f["fate"].items())
-                    + (f", per rank {list(f['cloud_at_end'].values())}"
+                    + (f"; per rank {list(f['cloud_at_end'].values())}"
                        if f.get("cloud_at_end") and len(f["cloud_at_end"]) > 1 else ""))
             name = "OpenFOAM"
         else:
-            f = h["fates"]
             fate = (f"injected {f['injected']}, active {f['active']}, deposited "
-                    f"{f['deposited']}, escaped {f['escaped']}, rebounds "
-                    f"{f['engine']['wall_rebounds']}, rejected {f['engine']['rejected_steps']}")
+                    f"{f['deposited']}, escaped {f['escaped']}, lost {h['lost']}; rebounds "
+                    f"{f['engine']['wall_rebounds']}, rejected steps "
+                    f"{f['engine']['rejected_steps']}")
             name = "cfpd_foam"
+        ratio = f"**{h['ratio_vs_openfoam']:.1f}×**" if h.get("ratio_vs_openfoam") else "–"
+        fc = h.get("face_crossings_per_particle_step")
         L_.append(
             f"| {name} | {h['cores']} | {h['N']:,} | {h['dt']:g} | {h['T1_s']:.2f} | "
-            f"{h['Tfull_s']:.2f} | {h['tracking_s']:.3f} | **{fmt_rate(h['particle_steps_per_s'])}**"
-            f" ({per}) | {fmt_rate(h.get('particle_steps_per_s_internal'))} | "
-            f"{fmt_rate(h.get('particle_steps_per_cpu_s'))} | "
-            f"{h['ratio_vs_openfoam']:.1f}× | {h['idle_before_min']:.0%} | "
-            if h.get("ratio_vs_openfoam") else
-            f"| {name} | {h['cores']} | {h['N']:,} | {h['dt']:g} | {h['T1_s']:.2f} | "
-            f"{h['Tfull_s']:.2f} | {h['tracking_s']:.3f} | **{fmt_rate(h['particle_steps_per_s'])}**"
-            f" ({per}) | {fmt_rate(h.get('particle_steps_per_s_internal'))} | "
-            f"{fmt_rate(h.get('particle_steps_per_cpu_s'))} | – | {h['idle_before_min']:.0%} | ")
-        L_[-1] += (f"{h['face_crossings_per_particle_step']:.3f} | " if
-                   h.get("face_crossings_per_particle_step") is not None else "– | ")
-        L_[-1] += f"{h['peak_rss_MiB']:.0f} | {fate} |"
+            f"{h['Tfull_s']:.2f} | {h['tracking_s']:.3f} | "
+            f"**{fmt_rate(h['particle_steps_per_s'])}** ({per}) | "
+            f"{fmt_rate(h.get('particle_steps_per_s_crosscheck'))} | "
+            f"{fmt_rate(h.get('particle_steps_per_cpu_s'))} | {ratio} | "
+            f"{h['contended_runs']}/{h['runs']} | "
+            + (f"{fc:.3f}" if fc is not None else "–")
+            + f" | {h['peak_rss_MiB']:.0f} | {fate} |")
     L_.append("\n## 2. Start-up [s] (wall time of the process before the first step)\n")
     L_.append("OpenFOAM T0: endTime 0 (libraries, mesh, fields, thermo, cloud incl. the "
               "manualInjection cell search). cfpd_foam cannot run 0 steps (endTime must be ≥ "
