@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..particles import FATE_NAMES, ParticleSet
+from .summary import json_default
 from .trajectory import Trajectory
 
 FORMAT = "cfpd_foam"
@@ -49,14 +50,6 @@ def _dataset(group, name: str, data: np.ndarray, units: str, doc: str = ""):
     if doc:
         ds.attrs["description"] = doc
     return ds
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.integer, np.floating, np.bool_)):
-        return x.item()
-    return str(x)
 
 
 def _final_r(traj: Trajectory | None, particles: ParticleSet) -> np.ndarray:
@@ -90,7 +83,7 @@ def write_hdf5(path: str | Path, traj: Trajectory, particles: ParticleSet,
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["fate_names"] = json.dumps({str(i): n for i, n in FATE_NAMES.items()})
-        f.attrs["meta"] = json.dumps(dict(meta), default=_json_default)
+        f.attrs["meta"] = json.dumps(dict(meta), default=json_default)
         for key, val in meta.items():
             if key in _RESERVED_ATTRS:
                 continue

@@ -113,7 +113,8 @@ def summarize(particles: ParticleSet, patch_names: Sequence[str],
     return out
 
 
-def _json_default(x: Any) -> Any:
+def json_default(x: Any) -> Any:
+    """``json.dumps`` fallback: numpy arrays and scalars to Python values, else str."""
     if isinstance(x, np.ndarray):
         return x.tolist()
     if isinstance(x, (np.integer, np.floating, np.bool_)):
@@ -125,7 +126,7 @@ def write_summary(path: str | Path, summary: Mapping[str, Any]) -> Path:
     """Write a summary dict as JSON (indent 2); numpy values are converted.  Returns path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    path.write_text(json.dumps(summary, indent=2, default=json_default) + "\n")
     return path
 
 

@@ -111,6 +111,10 @@ def parse_args(argv=None):
                    help="append to the work dir's runs.jsonl instead of starting a new one; "
                         "the report uses the last record of every run (e.g. redo some stages)")
     a = p.parse_args(argv)
+    global IDLE_WAIT, RETRIES
+    if a.quick:     # a smoke test: wait less for a quiet machine
+        IDLE_WAIT = float(e("BENCH_IDLE_WAIT", "10"))
+        RETRIES = int(e("BENCH_RETRIES", "1"))
     a.reps = a.reps or (1 if a.quick else 3)
     a.extra_reps = a.extra_reps or (1 if a.quick else 3)
     a.ns = [int(float(s)) for s in a.ns.split(",")] if a.ns else \
