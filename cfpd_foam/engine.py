@@ -78,6 +78,37 @@ def _fluid_velocity(geo, uvt, lapU, c, x, y, z, faxen_a2_6):
     return ux, uy, uz
 
 
+@nb.njit(cache=True, inline="always")
+def _ou_vector(gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_od, overdamped, noise,
+               st):
+    """One step of a 3-vector Ornstein-Uhlenbeck pair (displacement, velocity).
+
+    Exact: d = g dt + (v - g) f1 + s_rr z1, v' = g + (v - g) e1 + s_vr z1 + s_vv z2 per
+    component (integrate.ou_coefficients); overdamped: d = g dt + s_od z, v' = g.  g is the
+    drift velocity (or angular velocity); st the random state.  Returns (d, v', st).
+    """
+    if overdamped:
+        if noise:
+            z1, z2, st = normal_pair_s(st)
+            z3, st = normal_s(st)
+        else:
+            z1 = z2 = z3 = 0.0
+        return (gx * dt + s_od * z1, gy * dt + s_od * z2, gz * dt + s_od * z3, gx, gy, gz, st)
+    if noise:
+        z1, z2, st = normal_pair_s(st)
+        z3, z4, st = normal_pair_s(st)
+        z5, z6, st = normal_pair_s(st)
+    else:
+        z1 = z2 = z3 = z4 = z5 = z6 = 0.0
+    return (gx * dt + (vx - gx) * f1 + s_rr * z1,
+            gy * dt + (vy - gy) * f1 + s_rr * z3,
+            gz * dt + (vz - gz) * f1 + s_rr * z5,
+            gx + (vx - gx) * e1 + s_vr * z1 + s_vv * z2,
+            gy + (vy - gy) * e1 + s_vr * z3 + s_vv * z4,
+            gz + (vz - gz) * e1 + s_vr * z5 + s_vv * z6,
+            st)
+
+
 @nb.njit(cache=True, parallel=True)
 def advance(
     geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_ptr, wall_idx,
@@ -178,50 +209,17 @@ def advance(
                     uy += fa * lapU[c, 1]
                     uz += fa * lapU[c, 2]
                 gx, gy, gz = ux + fx, uy + fy, uz + fz          # drift velocity w
-                if sch == SCHEME_EXACT:
-                    if has_noise:
-                        z1, z2, st_rng = normal_pair_s(st_rng)
-                        z3, z4, st_rng = normal_pair_s(st_rng)
-                        z5, z6, st_rng = normal_pair_s(st_rng)
-                    else:
-                        z1 = z2 = z3 = z4 = z5 = z6 = 0.0
-                    dx = gx * dt + (vx - gx) * f1 + s_rr * z1
-                    dy = gy * dt + (vy - gy) * f1 + s_rr * z3
-                    dz = gz * dt + (vz - gz) * f1 + s_rr * z5
-                    vx = gx + (vx - gx) * e1 + s_vr * z1 + s_vv * z2
-                    vy = gy + (vy - gy) * e1 + s_vr * z3 + s_vv * z4
-                    vz = gz + (vz - gz) * e1 + s_vr * z5 + s_vv * z6
-                else:  # overdamped
-                    if has_noise:
-                        z1, z2, st_rng = normal_pair_s(st_rng)
-                        z3, st_rng = normal_s(st_rng)
-                    else:
-                        z1 = z2 = z3 = 0.0
-                    dx = gx * dt + s_r * z1
-                    dy = gy * dt + s_r * z2
-                    dz = gz * dt + s_r * z3
-                    vx, vy, vz = gx, gy, gz
+                dx, dy, dz, vx, vy, vz, st_rng = _ou_vector(
+                    gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_r,
+                    sch == SCHEME_OVERDAMPED, has_noise, st_rng)
                 if do_rot:
                     ox, oy, oz = velocity_at(ovt, c, l1, l2, l3)
                     ox += tx
                     oy += ty
                     oz += tz
-                    if kTI > 0.0 and sch == SCHEME_OVERDAMPED:
-                        y1, y3, st_rng = normal_pair_s(st_rng)
-                        y5, st_rng = normal_s(st_rng)
-                        y2 = y4 = y6 = 0.0
-                    elif kTI > 0.0:
-                        y1, y2, st_rng = normal_pair_s(st_rng)
-                        y3, y4, st_rng = normal_pair_s(st_rng)
-                        y5, y6, st_rng = normal_pair_s(st_rng)
-                    else:
-                        y1 = y2 = y3 = y4 = y5 = y6 = 0.0
-                    thx = ox * dt + (wx - ox) * rf1 + rs_rr * y1
-                    thy = oy * dt + (wy - oy) * rf1 + rs_rr * y3
-                    thz = oz * dt + (wz - oz) * rf1 + rs_rr * y5
-                    wx = ox + (wx - ox) * re1 + rs_vr * y1 + rs_vv * y2
-                    wy = oy + (wy - oy) * re1 + rs_vr * y3 + rs_vv * y4
-                    wz = oz + (wz - oz) * re1 + rs_vr * y5 + rs_vv * y6
+                    thx, thy, thz, wx, wy, wz, st_rng = _ou_vector(
+                        ox, oy, oz, wx, wy, wz, dt, re1, rf1, rs_rr, rs_vr, rs_vv, rs_rr,
+                        sch == SCHEME_OVERDAMPED, kTI > 0.0, st_rng)
                     q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
 
             # ---- move: walk, boundary interactions
