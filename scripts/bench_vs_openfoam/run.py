@@ -798,14 +798,14 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                     if solver == "openfoam":
                         psteps = int(median([r["parcels_start_steps_2_on"] for r in full]))
 
-                    def clock(r):
+                    def clock(r, solver=solver):
                         """The headline clock: process wall time for OpenFOAM (as the peer
                         benchmark), cfpd's own tracking_s timer for cfpd_foam (its start-up
                         noise, +-0.3 s, is larger than the 0.1 s tracking at N = 1e4)."""
                         return r["wall_s"] if solver == "openfoam" else \
                             r["summary"]["timings"]["tracking_s"]
 
-                    def xclock(r):
+                    def xclock(r, solver=solver):
                         """The cross-check clock: OpenFOAM's ExecutionTime (CPU time of the
                         master rank, steps 2..200, already a difference); cfpd's wall."""
                         return r.get("cpu_steps_2_on_s") if solver == "openfoam" else \
@@ -1101,7 +1101,8 @@ def tables(res: dict) -> str:
     if "startup_first_run_le_openfoam" in tg:
         L_.append(f"- start-up no slower than OpenFOAM's (first run): **"
                   f"{'met' if tg['startup_first_run_le_openfoam'] else 'NOT met'}**; second run "
-                  f"faster than the first: **{'met' if tg['startup_second_run_faster'] else 'NOT met'}**")
+                  "faster than the first: **"
+                  f"{'met' if tg['startup_second_run_faster'] else 'NOT met'}**")
     if "le_1kB_per_particle" in tg:
         L_.append(f"- ≤ 1 kB per particle beyond the mesh: "
                   f"{', '.join(f'{x:.2f}' for x in tg['cfpd_kB_per_particle'])} kB → **"
@@ -1142,7 +1143,6 @@ def main(argv=None) -> int:
         if "flow" in a.stages and not a.flow_case:
             flow_stage(a)
         src, tl, finfo = flow_source(a)
-        need_of = "openfoam" in a.stages
         all_ns = sorted(set(a.ns + a.sweep_ns + a.extra_ns + [a.sweep_dt_n]))
         log(f"cases: N in {all_ns} ({a.work / 'cases'})")
         for n in all_ns:
