@@ -127,7 +127,8 @@ def check_case_dir(case_dir: Path) -> None:
 
 def select_time(case_dir: str | Path, time: str | float | None = None) -> str:
     """The time directory to read: ``time`` if given (matched numerically), else the latest
-    time that holds a U field.  Raises FoamCaseError naming the available times."""
+    time that holds U and grad(U) (else the latest with U, and reading will say how to write
+    grad(U)).  Raises FoamCaseError naming the available times."""
     case_dir = Path(case_dir)
     times = list_times(case_dir)
     with_u = [t for t in times if (case_dir / t / "U").exists() or (case_dir / t / "U.gz").exists()]
@@ -146,7 +147,11 @@ def select_time(case_dir: str | Path, time: str | float | None = None) -> str:
                 "has not been solved. Run the solver (the case's Allrun), or pass --time 0 "
                 "to track in the initial field."
             )
-        return with_u[-1]
+        # prefer the latest time that also holds grad(U): a case shared with a Lagrangian
+        # solver may have later output times with U only
+        both = [t for t in with_u if (case_dir / t / "grad(U)").exists()
+                or (case_dir / t / "grad(U).gz").exists()]
+        return both[-1] if both else with_u[-1]
     for t in times:
         if abs(float(t) - float(time)) <= 1e-12 * max(1.0, abs(float(time))):
             return t
