@@ -232,6 +232,13 @@ def advance(
                 done = True
             for _b in range(0 if done else MAX_BOUNCES):
                 st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_, MAX_WALK)
+                if st != WALK_INSIDE and st != WALK_BOUNDARY:
+                    # degenerate walk (cycling around an edge): continue from the tet it
+                    # reached, which starts the face sequence elsewhere
+                    stats[i, STAT_WALK_RETRY] += 1
+                    crossings += nc
+                    st, c2, bf, tc, nc = walk(geo, neighbours, c2, rx, ry, rz, x1, y1_, z1_,
+                                              4 * MAX_WALK)
                 crossings += nc
                 if st == WALK_INSIDE:
                     c = c2
@@ -239,19 +246,9 @@ def advance(
                     done = True
                     break
                 if st != WALK_BOUNDARY:
-                    # degenerate walk: retry once from the centroid side of the last tet
-                    stats[i, STAT_WALK_RETRY] += 1
-                    st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_,
-                                              4 * MAX_WALK)
-                    if st == WALK_INSIDE:
-                        c = c2
-                        rx, ry, rz = x1, y1_, z1_
-                        done = True
-                        break
-                    if st != WALK_BOUNDARY:
-                        stats[i, STAT_REJECTED] += 1   # keep the old position
-                        done = True
-                        break
+                    stats[i, STAT_REJECTED] += 1   # keep the old position
+                    done = True
+                    break
                 p = bface_patch[bf]
                 kind = patch_kind[p]
                 cx = rx + tc * (x1 - rx)
