@@ -85,23 +85,6 @@ def velocity_at(uvt, c, l1, l2, l3):
             u[2] + l1 * u[5] + l2 * u[8] + l3 * u[11])
 
 
-@nb.njit(cache=True, inline="always")
-def omega_at(G_vert, tets, c, l0, l1, l2, l3):
-    """Fluid angular velocity Omega = curl(U)/2 at a point of tet c [rad/s] (Eq. 16)."""
-    a = tets[c, 0]
-    b = tets[c, 1]
-    d = tets[c, 2]
-    e = tets[c, 3]
-    # G row-major: index 3*i + j = dU_i/dx_j
-    gzy = l0 * G_vert[a, 7] + l1 * G_vert[b, 7] + l2 * G_vert[d, 7] + l3 * G_vert[e, 7]
-    gyz = l0 * G_vert[a, 5] + l1 * G_vert[b, 5] + l2 * G_vert[d, 5] + l3 * G_vert[e, 5]
-    gxz = l0 * G_vert[a, 2] + l1 * G_vert[b, 2] + l2 * G_vert[d, 2] + l3 * G_vert[e, 2]
-    gzx = l0 * G_vert[a, 6] + l1 * G_vert[b, 6] + l2 * G_vert[d, 6] + l3 * G_vert[e, 6]
-    gyx = l0 * G_vert[a, 3] + l1 * G_vert[b, 3] + l2 * G_vert[d, 3] + l3 * G_vert[e, 3]
-    gxy = l0 * G_vert[a, 1] + l1 * G_vert[b, 1] + l2 * G_vert[d, 1] + l3 * G_vert[e, 1]
-    return 0.5 * (gzy - gyz), 0.5 * (gxz - gzx), 0.5 * (gyx - gxy)
-
-
 @nb.njit(cache=True, parallel=True)
 def _sample(geo, uvt, G_vert, tets, cells, pts, U, G):
     for i in nb.prange(pts.shape[0]):

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -520,19 +519,6 @@ def load_tetmesh(path: Path) -> TetMesh:
     kw["patch_names"] = [str(s) for s in kw["patch_names"]]
     kw["patch_types"] = [str(s) for s in kw["patch_types"]]
     return TetMesh(**kw)
-
-
-def timed(msg: str):
-    """Context manager logging the wall time of a block at INFO level."""
-    class _T:
-        def __enter__(self):
-            self.t = time.perf_counter()
-            return self
-
-        def __exit__(self, *a):
-            self.dt = time.perf_counter() - self.t
-            log.info("%s: %.3f s", msg, self.dt)
-    return _T()
 
 
 def tetmesh_from_tets(points: np.ndarray, tets: np.ndarray, patch_of_face=None,
