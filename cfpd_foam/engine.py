@@ -226,7 +226,8 @@ def advance(
             x1, y1_, z1_ = rx + dx, ry + dy, rz + dz
             done = False
             e0, e1_, e2, e3 = bary(geo, c, x1, y1_, z1_)
-            if min(min(e0, e1_), min(e2, e3)) >= -BARY_TOL:
+            stayed = min(min(e0, e1_), min(e2, e3)) >= -BARY_TOL
+            if stayed:
                 rx, ry, rz = x1, y1_, z1_
                 l0, l1, l2, l3 = e0, e1_, e2, e3
                 done = True
@@ -284,13 +285,13 @@ def advance(
                 eps = 1e-9 * (abs(x1 - cx) + abs(y1_ - cy) + abs(z1_ - cz)) + 0.0
                 rx, ry, rz = cx + eps * nx, cy + eps * ny, cz + eps * nz
                 c = c2
-            else:
-                # left the start tet (or bounced): barycentrics in the tet reached
-                l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
             if not done:
                 stats[i, STAT_REJECTED] += 1
             if fate[i] != ACTIVE:
                 break
+            if not stayed:
+                # walked (or bounced) into another tet: barycentrics there
+                l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
 
             # ---- finite size: contact with a wall face near the tet
             if not check_walls:

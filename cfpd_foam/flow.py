@@ -48,17 +48,32 @@ class FrozenFlow:
 
 
 def build_flow(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray, rho: float,
-               mu: float) -> FrozenFlow:
+               mu: float, tables: dict[str, np.ndarray] | None = None) -> FrozenFlow:
     """Per-tet velocity data and Laplacian from vertex values.
 
     Args:
         mesh: the TetMesh.
         U_vert: (P, 3) [m/s]; G_vert: (P, 3, 3) or (P, 9) dU_i/dx_j [1/s].
         rho: fluid density [kg/m^3]; mu: dynamic viscosity [Pa s].
+        tables: ``flow_tables(mesh, U_vert, G_vert)`` if already computed (e.g. cached).
     """
     G_vert = np.ascontiguousarray(G_vert, dtype=np.float64).reshape(-1, 9)
     U_vert = np.ascontiguousarray(U_vert, dtype=np.float64)
-    ut = U_vert[mesh.tets]                                    # (C, 4, 3)
+    t = flow_tables(mesh, U_vert, G_vert) if tables is None else tables
+    return FrozenFlow(U_vert=U_vert, G_vert=G_vert, uvt=t["uvt"], lapU=t["lapU"],
+                      ovt=t["ovt"], rho=float(rho), mu=float(mu))
+
+
+def flow_tables(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray
+                ) -> dict[str, np.ndarray]:
+    """The per-tet tables of a FrozenFlow: uvt (C, 12), ovt (C, 12), lapU (C, 3).
+
+    uvt / ovt hold U / Omega at vertex 0 and the differences to vertices 1..3 [m/s, 1/s],
+    so that Eq. 41 is one fused multiply-add per component; lapU [1/(m s)] is the
+    Laplacian of the linear interpolant of grad U (constant per tet).
+    """
+    G_vert = np.ascontiguousarray(G_vert, dtype=np.float64).reshape(-1, 9)
+    ut = np.asarray(U_vert, dtype=np.float64)[mesh.tets]     # (C, 4, 3)
     uvt = np.empty((mesh.n_tets, 12))
     uvt[:, :3] = ut[:, 0]
     uvt[:, 3:] = (ut[:, 1:] - ut[:, :1]).reshape(-1, 9)
@@ -72,8 +87,7 @@ def build_flow(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray, rho: float
     ovt = np.empty((mesh.n_tets, 12))
     ovt[:, :3] = om[:, 0]
     ovt[:, 3:] = (om[:, 1:] - om[:, :1]).reshape(-1, 9)
-    return FrozenFlow(U_vert=U_vert, G_vert=G_vert, uvt=uvt, lapU=np.ascontiguousarray(lap),
-                      ovt=ovt, rho=float(rho), mu=float(mu))
+    return {"uvt": uvt, "ovt": ovt, "lapU": np.ascontiguousarray(lap)}
 
 
 @nb.njit(cache=True, inline="always")

@@ -22,7 +22,7 @@ from .forces import gravity_buoyancy
 from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
 from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
-from .mesh import centroid_tree, wall_candidates
+from .mesh import centroid_tree
 from .particles import ACTIVE, ParticleSet, make_particles
 
 log = logging.getLogger(__name__)
@@ -86,7 +86,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
     wall_reach = a_max + 0.25 * h_mean if a_max > 0 else 0.0
-    wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, wall_reach)
+    wall_ptr, wall_idx = case.wall_lists(wall_mask, wall_reach)
     tree = centroid_tree(mesh)
     a_of = _radius_sampler(cfg, rng)
     inj = cfg.injection
@@ -103,7 +103,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         # a rare draw beyond the bound: rebuild the lists for the actual largest radius
         a_max = float(a.max())
         wall_reach = a_max + 0.25 * h_mean
-        wall_ptr, wall_idx = wall_candidates(mesh, wall_mask, wall_reach)
+        wall_ptr, wall_idx = case.wall_lists(wall_mask, wall_reach)
     rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
     particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
     # ids follow the request order (file line number), so they are stable

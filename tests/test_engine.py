@@ -270,3 +270,53 @@ def test_interception_deposits_on_contact():
     assert p.fate[0] == DEPOSITED and p.patch[0] == 4          # zmin
     assert p.t_fate[0] == pytest.approx((30e-6 - a) / vs, abs=1.5e-3)
     assert p.r[0, 2] == pytest.approx(a, abs=vs * 1e-3 + 1e-12)
+
+
+def _linear_flow_box(A_mat, side=SIDE, n=(6, 6, 6)):
+    """Box with U = A (x - centre): linear, so the tet interpolant is exact everywhere."""
+    ctr = np.full(3, side / 2)
+    return quiescent_box(n=n, side=side, U=lambda x: (x - ctr) @ A_mat.T, G=A_mat), ctr
+
+
+def test_tracer_follows_linear_flow_across_many_tets():
+    """Solid-body rotation U = Omega e_z x (r - c): RK4 tracers stay on their circles and
+    turn by Omega t.  The flow is linear, so interpolation is exact and the only error is
+    RK4's: steps * (Omega dt)^5 / 120 * r = 150 * 8.5e-10 * 15 um ~ 2e-12 m; the tolerance
+    is 20x that.  The particles cross 8-50 tets each; a step that used barycentrics from
+    the previous tet is off by O(h |grad U| dt) (4e-7 m here)."""
+    om = 2000.0                                     # [rad/s]
+    A_mat = np.array([[0.0, -om, 0.0], [om, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    (mesh, flow), ctr = _linear_flow_box(A_mat)
+    rng = np.random.default_rng(7)
+    n = 50
+    rad = SIDE * (0.12 + 0.25 * rng.random(n))
+    phi = 2 * np.pi * rng.random(n)
+    r0 = ctr + np.column_stack([rad * np.cos(phi), rad * np.sin(phi),
+                                SIDE * (0.2 + 0.6 * rng.random(n)) - ctr[2]])
+    p = make_particles(r0, 0.0, RHO, locate(mesh, r0))
+    dt, steps = 2e-5, 150                           # Omega dt = 0.04, Omega t = 6 rad
+    st = advance_particles(mesh, flow, p, dt=dt, n_steps=steps,
+                           scheme=np.full(n, 2, np.int8))
+    assert st[:, 0].min() >= 8 and st[:, 0].mean() > 20    # crossings per particle
+    ang = phi + om * dt * steps
+    expect = ctr + np.column_stack([rad * np.cos(ang), rad * np.sin(ang), r0[:, 2] - ctr[2]])
+    np.testing.assert_allclose(p.r, expect, rtol=0, atol=1e-6 * SIDE)
+    assert np.all(p.cell == locate(mesh, p.r))
+
+
+def test_overdamped_step_is_euler_map_of_linear_flow():
+    """Force-free, noise-free overdamped particles: r_{n+1} = r_n + U(r_n) dt exactly, i.e.
+    (r - c) is multiplied by (I + A dt) each step, for a linear U = A (r - c) (extensional
+    plus rotational part) across many tets; rounding is the only error."""
+    A_mat = np.array([[-300.0, -800.0, 0.0], [800.0, 100.0, 0.0], [0.0, 0.0, 200.0]])
+    (mesh, flow), ctr = _linear_flow_box(A_mat)
+    rng = np.random.default_rng(11)
+    n = 40
+    r0 = ctr + SIDE * 0.12 * (rng.random((n, 3)) - 0.5)
+    p = make_particles(r0, A, RHO, locate(mesh, r0))
+    dt, steps = 5e-5, 40
+    st = advance_particles(mesh, flow, p, dt=dt, n_steps=steps, faxen=False, rotation=False,
+                           scheme=np.full(n, SCHEME_OVERDAMPED, np.int8))
+    assert st[:, 0].sum() > 2 * n
+    step = np.linalg.matrix_power(np.eye(3) + A_mat * dt, steps)
+    np.testing.assert_allclose(p.r, ctr + (r0 - ctr) @ step.T, atol=1e-10 * SIDE)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flow import FrozenFlow, build_flow
+from ..flow import FrozenFlow, build_flow, flow_tables
 from ..mesh import (
     TetMesh,
     build_tetmesh,
@@ -23,8 +23,10 @@ from ..mesh import (
     mesh_hash,
     renumber_for_locality,
     save_tetmesh,
+    wall_candidates,
 )
 from .case import FoamCase, FoamCaseError, read_case, select_time
+from .derived_cache import cache_key, cached_arrays
 from .tets import tets_from_polymesh
 from .vertex_values import DIRICHLET_BCS, vertex_values
 
@@ -46,6 +48,8 @@ class LoadedCase:
         U_cells: (C, 3) cell-centre velocity in the TetMesh's tet order [m/s].
         patch_bc: per patch, the U boundary condition type.
         from_cache: True when mesh and vertex values came from the cache.
+        cache_dir: ``<case>/.cfpd_cache`` (None: caching off); mesh_key / fields_key: the
+            hashes of the mesh files and of the field files.
     """
 
     path: Path
@@ -56,10 +60,33 @@ class LoadedCase:
     U_cells: np.ndarray
     patch_bc: dict
     from_cache: bool
+    cache_dir: Path | None = None
+    mesh_key: str = ""
+    fields_key: str = ""
+
+    def _cache_for(self, *keys: str) -> Path | None:
+        return self.cache_dir if all(keys) else None
 
     def flow(self, rho: float, mu: float) -> FrozenFlow:
         """The FrozenFlow for fluid density rho [kg/m^3] and viscosity mu [Pa s]."""
-        return build_flow(self.mesh, self.U_vert, self.G_vert, rho, mu)
+        tables = cached_arrays(self._cache_for(self.mesh_key, self.fields_key),
+                               f"flowtables-{self.mesh_key}", self.fields_key,
+                               lambda: flow_tables(self.mesh, self.U_vert, self.G_vert))
+        return build_flow(self.mesh, self.U_vert, self.G_vert, rho, mu, tables=tables)
+
+    def wall_lists(self, wall_patch_mask: np.ndarray, reach: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """``mesh.wall_candidates(mesh, wall_patch_mask, reach)``, cached per mask and
+        reach [m]: (wall_ptr (C+1,), wall_idx) CSR lists of boundary faces."""
+        mask = np.asarray(wall_patch_mask, dtype=bool)
+
+        def build() -> dict[str, np.ndarray]:
+            ptr, idx = wall_candidates(self.mesh, mask, reach)
+            return {"wall_ptr": ptr, "wall_idx": idx}
+
+        out = cached_arrays(self._cache_for(self.mesh_key), f"walls-{self.mesh_key}",
+                            cache_key("wall_candidates-v1", mask, float(reach)), build)
+        return out["wall_ptr"], out["wall_idx"]
 
 
 def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
@@ -189,7 +216,8 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
                 bc = dict(zip([str(s) for s in z["bc_names"]], [str(s) for s in z["bc_types"]],
                               strict=True))
             log.info("mesh and fields from cache %s", cache_dir)
-            return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, U_cells, bc, True)
+            return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, U_cells, bc, True,
+                              cache_dir, mkey, fkey)
         except (OSError, KeyError, ValueError) as exc:
             log.warning("ignoring unreadable cache %s (%s)", cache_dir, exc)
     fc = read_case(case_dir, tname)
@@ -206,5 +234,6 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
         except OSError as exc:
             log.warning("cannot write cache in %s (%s); continuing without", cache_dir, exc)
     return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells[mesh.tet_cell],
-                      fc.U.patch_bc, False)
+                      fc.U.patch_bc, False, cache_dir if use_cache else None, mkey,
+                      fkey or "")
 
