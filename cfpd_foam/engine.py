@@ -39,7 +39,17 @@ from .integrate import (
     overdamped_coefficients,
     rotate_quat,
 )
-from .mesh import BARY_TOL, WALK_BOUNDARY, WALK_INSIDE, bary, nearest_wall, walk
+from .mesh import (
+    BARY_TOL,
+    WALK_BOUNDARY,
+    WALK_INSIDE,
+    bary,
+    nearest_wall,
+    walk,
+    walk_from,
+    wall_face_bounds,
+    wall_gap_bound,
+)
 from .particles import ACTIVE, DEPOSITED, ESCAPED
 from .rng import normal_pair_s, normal_s
 
@@ -111,8 +121,8 @@ def _ou_vector(gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_od, overd
 
 @nb.njit(cache=True, parallel=True)
 def advance(
-    geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_ptr, wall_idx,
-    uvt, ovt, lapU,
+    geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+    wall_idx, uvt, ovt, lapU,
     patch_kind, patch_en, patch_et,
     r, v, omega, q, cell, fate, patch, t_fate, rng,
     a, m, inertia, force, torque, scheme,
@@ -126,7 +136,8 @@ def advance(
     a, m, inertia (N,) [m, kg, kg m^2]; force, torque (N, 3) external [N, N m];
     scheme (N,) int8 (integrate.SCHEME_*); stats (N, N_STATS) int64 counters (added to).
     Mesh and flow arrays as in TetMesh / FrozenFlow; wall_ptr / wall_idx from
-    ``mesh.wall_candidates``; patch_kind / patch_en / patch_et (n_patches,) interactions.
+    ``mesh.wall_candidates``, wall_bounds (B, 5) from ``mesh.wall_face_bounds``;
+    patch_kind / patch_en / patch_et (n_patches,) interactions.
     Scalars: mu [Pa s], kT [J], faxen, rotation, brownian, brownian_torque flags, J = I/(m a^2),
     wall_reach [m]: the radius the wall lists were built for (every wall face within
     wall_reach of any point of a tet is listed for it).  order (N,): the processing order
@@ -232,7 +243,14 @@ def advance(
                 l0, l1, l2, l3 = e0, e1_, e2, e3
                 done = True
             for _b in range(0 if done else MAX_BOUNCES):
-                st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_, MAX_WALK)
+                if _b == 0:
+                    # the barycentrics of start (l) and end (e) in c are known
+                    st, c2, bf, tc, nc = walk_from(geo, neighbours, c, rx, ry, rz, x1, y1_,
+                                                   z1_, l0, l1, l2, l3, e0, e1_, e2, e3,
+                                                   MAX_WALK)
+                else:
+                    st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1_, z1_,
+                                              MAX_WALK)
                 if st != WALK_INSIDE and st != WALK_BOUNDARY:
                     # degenerate walk (cycling around an edge): continue from the tet it
                     # reached, which starts the face sequence elsewhere
@@ -302,6 +320,11 @@ def advance(
             if wall_ptr[c + 1] == wall_ptr[c]:
                 gap = wall_reach - ai
                 continue
+            lb = wall_gap_bound(wall_ptr, wall_idx, bface_normal, wall_bounds, c, rx, ry, rz)
+            if lb > ai:
+                # no contact; the bound renews the skin without the exact search
+                gap = min(lb, wall_reach) - ai
+                continue
             moved = False
             for _k in range(4):
                 d, wf, qx, qy, qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, c, rx, ry, rz)
@@ -369,7 +392,8 @@ def empty_stats(n: int) -> np.ndarray:
 def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: float = 0.0,
                       kT: float = 0.0, force=None, torque=None, scheme=None,
                       patch_kind=None, patch_en=None, patch_et=None, wall_ptr=None,
-                      wall_idx=None, wall_reach: float | None = None, faxen: bool = True,
+                      wall_idx=None, wall_reach: float | None = None, wall_bounds=None,
+                      faxen: bool = True,
                       rotation: bool = True, brownian_torque: bool = True, J: float = 0.4,
                       stats=None) -> np.ndarray:
     """Advance a ParticleSet in place by n_steps of dt [s] (thin wrapper of ``advance``).
@@ -383,6 +407,7 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
             ``wall`` patches, escape elsewhere, e = et = 1).
         wall_ptr, wall_idx: ``mesh.wall_candidates`` lists (built here if None), built for
             radius wall_reach [m] (default: the largest particle radius).
+        wall_bounds: ``mesh.wall_face_bounds(mesh)`` (computed here if None).
 
     Returns:
         stats (N, N_STATS) counters.
@@ -406,8 +431,10 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
         wall_reach = float(particles.a.max()) if n else 0.0
     stats = empty_stats(n) if stats is None else stats
     p = particles
+    if wall_bounds is None:
+        wall_bounds = wall_face_bounds(mesh)
     advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
-            mesh.bface_xyz, wall_ptr, wall_idx, flow.uvt, flow.ovt, flow.lapU,
+            mesh.bface_xyz, wall_bounds, wall_ptr, wall_idx, flow.uvt, flow.ovt, flow.lapU,
             np.asarray(patch_kind, np.int8), patch_en, patch_et,
             p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
             p.a, p.m, p.inertia, force, torque, scheme,

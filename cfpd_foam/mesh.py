@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -214,13 +215,28 @@ def walk(geo, neighbours, c, x0, y0, z0, x1, y1, z1, max_steps):
     WALK_FAILED after max_steps tets (degenerate geometry), tet = last tet visited.
     n is the number of internal faces crossed.
     """
+    e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
+    if min(min(e0, e1), min(e2, e3)) >= -BARY_TOL:
+        return WALK_INSIDE, c, -1, 1.0, 0
+    s0, s1, s2, s3 = bary(geo, c, x0, y0, z0)
+    return walk_from(geo, neighbours, c, x0, y0, z0, x1, y1, z1, s0, s1, s2, s3,
+                     e0, e1, e2, e3, max_steps)
+
+
+@nb.njit(cache=True)
+def walk_from(geo, neighbours, c, x0, y0, z0, x1, y1, z1, s0, s1, s2, s3, e0, e1, e2, e3,
+              max_steps):
+    """``walk`` given the barycentrics in tet c of the start (s0..s3) and of the end
+    (e0..e3), which the caller often has already (same results as ``walk``)."""
     t_prev = 0.0
     for n in range(max_steps):
-        e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
+        if n > 0:
+            e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
         mn = min(min(e0, e1), min(e2, e3))
         if mn >= -BARY_TOL:
             return WALK_INSIDE, c, -1, 1.0, n
-        s0, s1, s2, s3 = bary(geo, c, x0, y0, z0)
+        if n > 0:
+            s0, s1, s2, s3 = bary(geo, c, x0, y0, z0)
         # parameter at which each decreasing xi reaches 0
         best_t = 2.0
         best_k = -1
@@ -287,6 +303,39 @@ def closest_point_triangle(px, py, pz, t):
     v = vb * denom
     w = vc * denom
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
+
+
+def wall_face_bounds(mesh: TetMesh) -> np.ndarray:
+    """(B, 5) per boundary face: centroid (3) [m], radius of the sphere about the centroid
+    holding the face [m], plane offset n . centroid [m] (n = bface_normal).
+
+    Used by ``wall_gap_bound`` for cheap lower bounds of point-face distances.
+    """
+    x = mesh.bface_xyz.reshape(-1, 3, 3)
+    c = x.mean(axis=1)
+    out = np.empty((x.shape[0], 5))
+    out[:, :3] = c
+    out[:, 3] = np.linalg.norm(x - c[:, None], axis=2).max(axis=1) * (1.0 + 1e-12)
+    out[:, 4] = np.einsum("ij,ij->i", mesh.bface_normal, c)
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def wall_gap_bound(wall_ptr, wall_idx, bface_normal, wall_bounds, c, px, py, pz):
+    """Lower bound [m] of the distance from p to the nearest candidate wall face of tet c
+    (+inf when the tet lists none): per face the larger of the distance to its plane and
+    the distance to its bounding sphere (``wall_face_bounds``), both <= the true one."""
+    lb = np.inf
+    for j in range(wall_ptr[c], wall_ptr[c + 1]):
+        f = wall_idx[j]
+        dp = abs(bface_normal[f, 0] * px + bface_normal[f, 1] * py + bface_normal[f, 2] * pz
+                 - wall_bounds[f, 4])
+        if dp >= lb:
+            continue
+        ds = math.sqrt((px - wall_bounds[f, 0]) ** 2 + (py - wall_bounds[f, 1]) ** 2
+                       + (pz - wall_bounds[f, 2]) ** 2) - wall_bounds[f, 3]
+        lb = min(lb, max(dp, ds))
+    return lb
 
 
 @nb.njit(cache=True)

@@ -22,7 +22,7 @@ from .forces import gravity_buoyancy
 from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
 from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
-from .mesh import centroid_tree
+from .mesh import centroid_tree, wall_face_bounds
 from .particles import ACTIVE, ParticleSet, make_particles
 
 log = logging.getLogger(__name__)
@@ -48,6 +48,7 @@ class Job:
     wall_ptr: np.ndarray
     wall_idx: np.ndarray
     wall_reach: float
+    wall_bounds: np.ndarray
     kT: float
     stats: np.ndarray
     diagnostics: dict
@@ -137,8 +138,8 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                                     * np.sqrt(kT / particles.inertia[ex])[:, None])
     diag = diagnostics(cfg, particles, U, tau, force, case)
     return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
-               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach, kT,
-               empty_stats(n), diag)
+               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach,
+               wall_face_bounds(mesh), kT, empty_stats(n), diag)
 
 
 def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
@@ -217,6 +218,7 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
                           torque=job.torque, scheme=job.scheme, patch_kind=job.patch_kind,
                           patch_en=job.patch_en, patch_et=job.patch_et, wall_ptr=job.wall_ptr,
                           wall_idx=job.wall_idx, wall_reach=job.wall_reach,
+                          wall_bounds=job.wall_bounds,
                           faxen=cfg.faxen, rotation=cfg.rotation,
                           brownian_torque=cfg.brownian_torque, stats=job.stats)
         done += n

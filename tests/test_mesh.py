@@ -12,6 +12,8 @@ from cfpd_foam.mesh import (
     walk,
     wall_candidates,
     wall_distance,
+    wall_face_bounds,
+    wall_gap_bound,
 )
 from cfpd_foam.meshgen import CUBE5, KUHN6, box_mesh, box_patch_of_face
 
@@ -154,6 +156,32 @@ def test_wall_distance_nearest_point_normal(mesh):
     assert dc[0] == pytest.approx(0.05, abs=1e-12)
     assert np.linalg.norm(qc[0] - pc[0]) == pytest.approx(0.05, abs=1e-12)
     assert np.min(qc[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_wall_gap_bound_is_a_lower_bound_and_tight_near_a_wall():
+    """The cheap bound (plane / bounding-sphere distance) never exceeds the exact distance
+    to the nearest listed face (4000 random points), and equals it for points over the
+    middle of a face, where the plane distance is exact."""
+    m = box_mesh((5, 4, 6), (0, 0, 0), (1.0, 0.8, 1.2))
+    ptr, idx = wall_candidates(m, np.ones(6, dtype=bool), a_max=0.25)
+    wb = wall_face_bounds(m)
+    rng = np.random.default_rng(5)
+    p = rng.random((4000, 3)) * [1.0, 0.8, 1.2]
+    cells = locate(m, p)
+    d, f, _, _ = wall_distance(m, ptr, idx, cells, p)
+    lb = np.array([wall_gap_bound(ptr, idx, m.bface_normal, wb, c, *x)
+                   for c, x in zip(cells, p, strict=True)])
+    listed = f >= 0
+    assert listed.sum() > 1000
+    assert np.all(lb[listed] <= d[listed] + 1e-15)
+    assert np.all(np.isinf(lb[~listed]))
+    # over a face's centroid the plane distance is the exact distance
+    fc = wb[:, :3] + 0.03 * m.bface_normal
+    cf = locate(m, fc)
+    dfc, _, _, _ = wall_distance(m, ptr, idx, cf, fc)
+    lbc = np.array([wall_gap_bound(ptr, idx, m.bface_normal, wb, c, *x)
+                    for c, x in zip(cf, fc, strict=True)])
+    np.testing.assert_allclose(lbc, dfc, atol=1e-12)
 
 
 def test_candidates_include_faces_of_other_tets():
