@@ -73,21 +73,41 @@ def flow_tables(mesh: TetMesh, U_vert: np.ndarray, G_vert: np.ndarray
     Laplacian of the linear interpolant of grad U (constant per tet).
     """
     G_vert = np.ascontiguousarray(G_vert, dtype=np.float64).reshape(-1, 9)
-    ut = np.asarray(U_vert, dtype=np.float64)[mesh.tets]     # (C, 4, 3)
-    uvt = np.empty((mesh.n_tets, 12))
-    uvt[:, :3] = ut[:, 0]
-    uvt[:, 3:] = (ut[:, 1:] - ut[:, :1]).reshape(-1, 9)
-    gt = G_vert[mesh.tets]                                    # (C, 4, 9)
-    dg = gt[:, 1:] - gt[:, :1]                                # (C, 3, 9): dG over xi_1..3
-    minv = mesh.geo[:, 3:].reshape(-1, 3, 3)                  # xi_k = minv[k] . (x - x0)
-    # d G_ij / d x_l = sum_k dG[k, ij] minv[k, l]
-    dgdx = np.einsum("ckm,ckl->cml", dg, minv).reshape(-1, 3, 3, 3)   # (C, i, j, l)
-    lap = np.einsum("cijj->ci", dgdx)
-    om = vorticity_half(G_vert.reshape(-1, 3, 3))[mesh.tets]      # (C, 4, 3)
-    ovt = np.empty((mesh.n_tets, 12))
-    ovt[:, :3] = om[:, 0]
-    ovt[:, 3:] = (om[:, 1:] - om[:, :1]).reshape(-1, 9)
-    return {"uvt": uvt, "ovt": ovt, "lapU": np.ascontiguousarray(lap)}
+    U_vert = np.ascontiguousarray(U_vert, dtype=np.float64)
+    n = mesh.n_tets
+    uvt, ovt, lap = np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 3))
+    _flow_tables(mesh.tets, mesh.geo, U_vert, G_vert, uvt, ovt, lap)
+    return {"uvt": uvt, "ovt": ovt, "lapU": lap}
+
+
+@nb.njit(cache=True, parallel=True)
+def _flow_tables(tets, geo, U, G, uvt, ovt, lap):
+    for c in nb.prange(tets.shape[0]):
+        v0 = tets[c, 0]
+        for d in range(3):
+            uvt[c, d] = U[v0, d]
+        o0 = _half_curl(G, v0)
+        ovt[c, 0], ovt[c, 1], ovt[c, 2] = o0
+        for k in range(3):
+            vk = tets[c, k + 1]
+            for d in range(3):
+                uvt[c, 3 + 3 * k + d] = U[vk, d] - U[v0, d]
+            ok = _half_curl(G, vk)
+            for d in range(3):
+                ovt[c, 3 + 3 * k + d] = ok[d] - o0[d]
+        # xi_k = Minv[k] . (x - x0): d G_ij / d x_j = sum_k (G_ij(v_k) - G_ij(v_0)) Minv[k, j]
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                vk = tets[c, k + 1]
+                for j in range(3):
+                    s += (G[vk, 3 * i + j] - G[v0, 3 * i + j]) * geo[c, 3 + 3 * k + j]
+            lap[c, i] = s
+
+
+@nb.njit(cache=True, inline="always")
+def _half_curl(G, v):
+    return (0.5 * (G[v, 7] - G[v, 5]), 0.5 * (G[v, 2] - G[v, 6]), 0.5 * (G[v, 3] - G[v, 1]))
 
 
 @nb.njit(cache=True, inline="always")

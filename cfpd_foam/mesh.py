@@ -438,6 +438,13 @@ def locate(mesh: TetMesh, pts: np.ndarray, tree: cKDTree | None = None,
 
 
 # -------------------------------------------------------------- wall lists
+MAX_WALL_PAIRS = 200_000_000        # 1.6 GB of int64 face indices
+
+
+class WallListError(ValueError):
+    """The wall candidate lists would be too large (particles too big for the mesh)."""
+
+
 def wall_candidates(mesh: TetMesh, wall_patch_mask: np.ndarray, a_max: float
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Per tet, the wall faces a sphere of radius <= a_max centred in the tet can touch.
@@ -448,60 +455,86 @@ def wall_candidates(mesh: TetMesh, wall_patch_mask: np.ndarray, a_max: float
         a_max: largest particle radius [m].
 
     Returns:
-        (wall_ptr (C+1,), wall_idx) CSR arrays of boundary-face indices.  Conservative:
-        face f is listed for tet c when |centroid_c - centroid_f| <= R_c + a_max + R_f,
-        R the largest centroid-to-vertex distance, which contains every face within a_max
-        of any point of the tet.
+        (wall_ptr (C+1,), wall_idx) CSR arrays of boundary-face indices, ascending per tet.
+        Face f is listed for tet c when its distance to c's centroid is <= R_c + a_max,
+        R_c the largest centroid-to-vertex distance; this contains every face within
+        a_max of any point of the tet.  Faces are binned on a uniform grid of their
+        centroids (cell >= the largest search radius), so the search is O(C + pairs).
     """
     n = mesh.n_tets
     wf = np.flatnonzero(wall_patch_mask[mesh.bface_patch])
-    if wf.size == 0:
+    if wf.size == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    fx = mesh.bface_xyz[wf].reshape(-1, 3, 3)
-    fc = fx.mean(axis=1)
-    rf = np.linalg.norm(fx - fc[:, None], axis=2).max(axis=1)
-    x = mesh.points[mesh.tets]
-    rc = np.linalg.norm(x - mesh.centroids[:, None], axis=2).max(axis=1)
-    tree = cKDTree(fc)
-    reach = rc + a_max + rf.max()
-    d1, _ = tree.query(mesh.centroids, k=1, distance_upper_bound=float(reach.max()),
-                       workers=-1)
-    near = np.flatnonzero(d1 <= reach)
-    # all (tet, face) pairs within the largest reach, vectorised, then the per-tet reach
-    pairs = cKDTree(mesh.centroids[near]).sparse_distance_matrix(
-        tree, float(reach[near].max()) if near.size else 0.0, output_type="ndarray")
-    rows = near[pairs["i"]]
-    keep = pairs["v"] <= reach[rows]
-    rows, cols = rows[keep], pairs["j"][keep]
-    order = np.argsort(rows * np.int64(wf.size) + cols)
-    rows, cols = rows[order], cols[order]
+    fx = mesh.bface_xyz[wf]                                   # (F, 9)
+    fc = fx.reshape(-1, 3, 3).mean(axis=1)
+    rf = np.linalg.norm(fx.reshape(-1, 3, 3) - fc[:, None], axis=2).max(axis=1)
+    rc = np.linalg.norm(mesh.points[mesh.tets] - mesh.centroids[:, None], axis=2).max(axis=1)
+    h = float(rc.max() + a_max + rf.max()) * (1.0 + 1e-9)     # largest centre-centre reach
+    lo = fc.min(axis=0)
+    span = fc.max(axis=0) - lo
+    # at most ~4M grid cells: coarser cells only lengthen the scan, never miss a face
+    h = max(h, float(np.cbrt(np.prod(span + h) / 4.0e6)))
+    dims = np.maximum((span // h).astype(np.int64) + 1, 1)
+    ijk = np.minimum(((fc - lo) // h).astype(np.int64), dims - 1)
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    order = np.argsort(key, kind="stable")
+    start = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(key, minlength=int(np.prod(dims))), out=start[1:])
+    args = (mesh.centroids, rc, float(a_max), fc[order], rf[order],
+            np.ascontiguousarray(fx[order]), start, lo, float(h), dims)
+    counts = np.zeros(n, dtype=np.int64)
+    _grid_pairs(*args, counts, counts, False)
     ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=n), out=ptr[1:])
-    idx = wf[cols].astype(np.int64)
-    # exact filter: keep faces whose distance to the tet's bounding sphere <= a_max
-    return _filter_candidates(ptr, idx, mesh, rc, a_max)
-
-
-def _filter_candidates(ptr, idx, mesh, rc, a_max):
-    if idx.size == 0:
-        return ptr, idx
-    tet_of = np.repeat(np.arange(mesh.n_tets), np.diff(ptr))
-    d = _dist_point_tri_many(mesh.centroids[tet_of], mesh.bface_xyz[idx])
-    keep = d <= rc[tet_of] + a_max
-    counts = np.bincount(tet_of[keep], minlength=mesh.n_tets)
-    new_ptr = np.zeros_like(ptr)
-    np.cumsum(counts, out=new_ptr[1:])
-    return new_ptr, idx[keep]
+    np.cumsum(counts, out=ptr[1:])
+    if ptr[-1] > MAX_WALL_PAIRS:
+        raise WallListError(
+            f"the wall lists for particle radius {a_max:.4g} m would hold {int(ptr[-1]):,} "
+            f"(tet, face) pairs ({ptr[-1] / n:.0f} wall faces per tet, more than "
+            f"{MAX_WALL_PAIRS:,} in all): the particles are not small against the mesh's "
+            "cells and walls")
+    out = np.empty(int(ptr[-1]), dtype=np.int64)
+    _grid_pairs(*args, ptr, out, True)
+    # local face number -> boundary-face index, ascending per tet
+    idx = wf[order][out]
+    _sort_segments(ptr, idx)
+    return ptr, idx
 
 
 @nb.njit(cache=True, parallel=True)
-def _dist_point_tri_many(p, tri):
-    n = p.shape[0]
-    out = np.empty(n)
-    for i in nb.prange(n):
-        cx, cy, cz = closest_point_triangle(p[i, 0], p[i, 1], p[i, 2], tri[i])
-        out[i] = np.sqrt((p[i, 0] - cx) ** 2 + (p[i, 1] - cy) ** 2 + (p[i, 2] - cz) ** 2)
-    return out
+def _grid_pairs(cc, rc, a_max, fc, rf, fx, start, lo, h, dims, ptr_or_count, out, fill):
+    """Count (fill=False: ptr_or_count is the (C,) count array) or list (fill=True:
+    ptr_or_count is wall_ptr, out receives local face numbers) the wall faces within
+    rc + a_max of each tet centroid."""
+    for c in nb.prange(cc.shape[0]):
+        px, py, pz = cc[c, 0], cc[c, 1], cc[c, 2]
+        r_test = rc[c] + a_max
+        ci = np.int64(math.floor((px - lo[0]) / h))
+        cj = np.int64(math.floor((py - lo[1]) / h))
+        ck = np.int64(math.floor((pz - lo[2]) / h))
+        k = ptr_or_count[c] if fill else 0
+        for i in range(max(ci - 1, 0), min(ci + 2, dims[0])):
+            for j in range(max(cj - 1, 0), min(cj + 2, dims[1])):
+                for m in range(max(ck - 1, 0), min(ck + 2, dims[2])):
+                    g = (i * dims[1] + j) * dims[2] + m
+                    for f in range(start[g], start[g + 1]):
+                        dc = math.sqrt((px - fc[f, 0]) ** 2 + (py - fc[f, 1]) ** 2
+                                       + (pz - fc[f, 2]) ** 2)
+                        if dc > r_test + rf[f]:
+                            continue
+                        qx, qy, qz = closest_point_triangle(px, py, pz, fx[f])
+                        d = math.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
+                        if d <= r_test:
+                            if fill:
+                                out[k] = f
+                            k += 1
+        if not fill:
+            ptr_or_count[c] = k
+
+
+@nb.njit(cache=True, parallel=True)
+def _sort_segments(ptr, idx):
+    for c in nb.prange(ptr.shape[0] - 1):
+        idx[ptr[c]:ptr[c + 1]] = np.sort(idx[ptr[c]:ptr[c + 1]])
 
 
 def wall_distance(mesh: TetMesh, wall_ptr: np.ndarray, wall_idx: np.ndarray,

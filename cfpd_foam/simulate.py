@@ -22,7 +22,7 @@ from .forces import gravity_buoyancy
 from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
 from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
-from .mesh import centroid_tree, wall_face_bounds
+from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, ParticleSet, make_particles
 
 log = logging.getLogger(__name__)
@@ -60,6 +60,18 @@ def _radius_sampler(cfg: cfgmod.TrackConfig, rng: np.random.Generator):
     return lambda k: 0.5 * cfgmod.sample_property(cfg.particle.diameter, k, rng)
 
 
+def _wall_lists(case: LoadedCase, wall_mask: np.ndarray, reach: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        return case.wall_lists(wall_mask, reach)
+    except WallListError as exc:
+        raise cfgmod.ConfigError(
+            f"{case.path}/constant/trackProperties (or --set): entry 'particle.diameter': "
+            f"{exc}. Expected a diameter well below the smallest channel width; check the "
+            "units (metres)."
+        ) from None
+
+
 def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     """Inject the particles and precompute forces, schemes and wall lists.
 
@@ -87,7 +99,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
     wall_reach = a_max + 0.25 * h_mean if a_max > 0 else 0.0
-    wall_ptr, wall_idx = case.wall_lists(wall_mask, wall_reach)
+    wall_ptr, wall_idx = _wall_lists(case, wall_mask, wall_reach)
     tree = centroid_tree(mesh)
     a_of = _radius_sampler(cfg, rng)
     inj = cfg.injection
@@ -104,7 +116,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         # a rare draw beyond the bound: rebuild the lists for the actual largest radius
         a_max = float(a.max())
         wall_reach = a_max + 0.25 * h_mean
-        wall_ptr, wall_idx = case.wall_lists(wall_mask, wall_reach)
+        wall_ptr, wall_idx = _wall_lists(case, wall_mask, wall_reach)
     rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
     particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
     # ids follow the request order (file line number), so they are stable

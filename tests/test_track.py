@@ -104,6 +104,11 @@ def test_cli_bad_input_is_a_clear_error(pipe_case, tmp_path, capsys):
     rc = main([str(pipe_case), "--patch", "nope", "-q"])
     assert rc == 2
     assert "nope" in capsys.readouterr().err
+    # a diameter in mm instead of m: wall lists of every face for every tet
+    rc = main([str(pipe_case), "--set", "particle.diameter=2", "-q", "--no-cache"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "particle.diameter" in err and "units" in err
 
 
 def test_tracer_transit_time_against_poiseuille(pipe_case):

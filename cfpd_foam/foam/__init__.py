@@ -70,7 +70,8 @@ class LoadedCase:
     def flow(self, rho: float, mu: float) -> FrozenFlow:
         """The FrozenFlow for fluid density rho [kg/m^3] and viscosity mu [Pa s]."""
         tables = cached_arrays(self._cache_for(self.mesh_key, self.fields_key),
-                               f"flowtables-{self.mesh_key}", self.fields_key,
+                               f"flowtables-{self.mesh_key}",
+                               cache_key("flow_tables-v2", self.fields_key),
                                lambda: flow_tables(self.mesh, self.U_vert, self.G_vert))
         return build_flow(self.mesh, self.U_vert, self.G_vert, rho, mu, tables=tables)
 
@@ -85,7 +86,7 @@ class LoadedCase:
             return {"wall_ptr": ptr, "wall_idx": idx}
 
         out = cached_arrays(self._cache_for(self.mesh_key), f"walls-{self.mesh_key}",
-                            cache_key("wall_candidates-v1", mask, float(reach)), build)
+                            cache_key("wall_candidates-v2", mask, float(reach)), build)
         return out["wall_ptr"], out["wall_idx"]
 
 
