@@ -973,10 +973,20 @@ def report(a, runs: list[dict], meta: dict) -> dict:
         tg["brownian_ge_1e7"] = best >= 1e7
     su = [s for s in res["startup"] if s["openfoam_T0_s"] and s["cfpd_first_run_s"]]
     if su:
+        # the condition is 1e5 injected particles (the largest N of the table)
+        n_max = max(s["N"] for s in su)
+        tg["startup_N"] = n_max
         tg["startup_first_run_le_openfoam"] = all(s["cfpd_first_run_s"] <= s["openfoam_T0_s"]
-                                                  for s in su)
+                                                  for s in su if s["N"] == n_max)
+        tg["startup_first_run_le_openfoam_every_N"] = all(
+            s["cfpd_first_run_s"] <= s["openfoam_T0_s"] for s in su)
+        tg["startup_second_run_le_openfoam_every_N"] = all(
+            s["cfpd_second_run_s"] <= s["openfoam_T0_s"] for s in su if s["cfpd_second_run_s"])
         tg["startup_second_run_faster"] = all(s["cfpd_second_run_s"] < s["cfpd_first_run_s"]
                                               for s in su)
+        tg["startup_pairs"] = [{k: s[k] for k in ("N", "cores", "openfoam_T0_s",
+                                                  "cfpd_first_run_s", "cfpd_second_run_s")}
+                               for s in su]
     kb = [v["kB_per_particle"] for k, v in mem.items() if k.startswith("cfpd")]
     if kb:
         tg["cfpd_kB_per_particle"] = kb
@@ -1099,10 +1109,22 @@ def tables(res: dict) -> str:
                   f"{tg['brownian_best_particle_steps_per_s_at_maxN'] / 1e6:.2f} M/s → "
                   f"**{'met' if tg['brownian_ge_1e7'] else 'NOT met'}**")
     if "startup_first_run_le_openfoam" in tg:
-        L_.append(f"- start-up no slower than OpenFOAM's (first run): **"
-                  f"{'met' if tg['startup_first_run_le_openfoam'] else 'NOT met'}**; second run "
-                  "faster than the first: **"
-                  f"{'met' if tg['startup_second_run_faster'] else 'NOT met'}**")
+        def pairs(key):
+            return ", ".join(f"{p[key]:.2f} vs {p['openfoam_T0_s']:.2f} s ({p['cores']} core"
+                             f"{'s' if p['cores'] > 1 else ''})" for p in tg["startup_pairs"]
+                             if p["N"] == n and p.get(key))
+
+        yes = {True: "met", False: "NOT met"}
+        L_.append(f"- start-up with N = {tg['startup_N']:,} (the issue's condition) no slower "
+                  "than OpenFOAM's T0, first run (no .cfpd_cache): ")
+        n = tg["startup_N"]
+        L_[-1] += f"{pairs('cfpd_first_run_s')} → **{yes[tg['startup_first_run_le_openfoam']]}**"
+        for n in sorted({p["N"] for p in tg["startup_pairs"]} - {tg["startup_N"]}):
+            L_.append(f"  - N = {n:,}, first run: {pairs('cfpd_first_run_s')}; second run: "
+                      f"{pairs('cfpd_second_run_s')}")
+        L_.append("- second run (cache warm) no slower than OpenFOAM at every N: **"
+                  f"{yes[tg['startup_second_run_le_openfoam_every_N']]}**; faster than the "
+                  f"first run: **{yes[tg['startup_second_run_faster']]}**")
     if "le_1kB_per_particle" in tg:
         L_.append(f"- ≤ 1 kB per particle beyond the mesh: "
                   f"{', '.join(f'{x:.2f}' for x in tg['cfpd_kB_per_particle'])} kB → **"
