@@ -383,6 +383,23 @@ def advance(
         stats[i, STAT_CROSSINGS] += crossings
 
 
+@nb.njit(cache=True)
+def order_by_cell(cell: np.ndarray, n_cells: int) -> np.ndarray:
+    """(N,) int64 permutation putting particles in ascending tet order, stable (a counting
+    sort, O(N + C); ``np.argsort(cell, kind="stable")`` without the N log N)."""
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for i in range(cell.shape[0]):
+        start[cell[i] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    out = np.empty(cell.shape[0], dtype=np.int64)
+    for i in range(cell.shape[0]):
+        c = cell[i]
+        out[start[c]] = i
+        start[c] += 1
+    return out
+
+
 def empty_stats(n: int) -> np.ndarray:
     """(n, N_STATS) int64 zeroed counters for ``advance``."""
     return np.zeros((n, N_STATS), dtype=np.int64)
@@ -439,5 +456,5 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
             p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
             p.a, p.m, p.inertia, force, torque, scheme,
             flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
-            J, float(wall_reach), np.argsort(p.cell, kind="stable"), stats)
+            J, float(wall_reach), order_by_cell(p.cell, mesh.n_tets), stats)
     return stats

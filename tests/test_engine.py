@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from cfpd_foam.engine import INTERACT_DEPOSIT, INTERACT_REBOUND, advance_particles
+from cfpd_foam.engine import INTERACT_DEPOSIT, INTERACT_REBOUND, advance_particles, order_by_cell
 from cfpd_foam.flow import build_flow
 from cfpd_foam.integrate import SCHEME_EXACT, SCHEME_OVERDAMPED, quat_rotate_vector
 from cfpd_foam.mesh import locate, wall_candidates, wall_distance
@@ -320,3 +320,10 @@ def test_overdamped_step_is_euler_map_of_linear_flow():
     assert st[:, 0].sum() > 2 * n
     step = np.linalg.matrix_power(np.eye(3) + A_mat * dt, steps)
     np.testing.assert_allclose(p.r, ctr + (r0 - ctr) @ step.T, atol=1e-10 * SIDE)
+
+
+def test_order_by_cell_is_the_stable_argsort():
+    rng = np.random.default_rng(2)
+    for n, c in ((0, 5), (1, 1), (1000, 7), (5000, 20000)):
+        cell = rng.integers(0, c, n).astype(np.int64)
+        np.testing.assert_array_equal(order_by_cell(cell, c), np.argsort(cell, kind="stable"))
