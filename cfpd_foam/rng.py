@@ -183,11 +183,24 @@ def normal_s(s: np.uint64) -> tuple:
     a wedge test or the tail (x > R = 3.654, Marsaglia's exponential
     rejection) draws more.  The number of draws varies but is a
     deterministic function of the stream.  s is cast to uint64 (see uniform_s).
+    Only the accepted first draw is inlined; the rest is ``_normal_slow``
+    (a call), which keeps the kernels that inline many draws quick to compile.
     """
-    w = np.uint64(s)
+    w = np.uint64(s) + _GAMMA
+    z = _mix64(w)
+    idx = np.intp(z & _LOW8)
+    rabs = z >> _S11
+    if rabs < _ZIG_K[idx]:
+        x = float(rabs) * _ZIG_W[idx]
+        return (-x if (z >> _S8) & _ONE else x), w
+    return _normal_slow(w, z)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _normal_slow(w: np.uint64, z: np.uint64) -> tuple:
+    """The ziggurat after draw z (state w) missed the rectangle: wedge or tail test,
+    then further draws until one is accepted; returns (z, s')."""
     while True:
-        w = w + _GAMMA
-        z = _mix64(w)
         idx = np.intp(z & _LOW8)
         neg = (z >> _S8) & _ONE
         rabs = z >> _S11
@@ -207,6 +220,8 @@ def normal_s(s: np.uint64) -> tuple:
             y = _ZIG_F[idx] + u * (_ZIG_F[idx + 1] - _ZIG_F[idx])
             if y < math.exp(-0.5 * x * x):
                 return (-x if neg else x), w
+        w = w + _GAMMA
+        z = _mix64(w)
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")

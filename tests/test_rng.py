@@ -264,3 +264,25 @@ def test_scalar_and_array_forms_agree():
     a, b, s_end, st_end = _mixed_forms(s0, 5000)
     assert np.array_equal(a, b)
     assert s_end == st_end
+
+
+@numba.njit(cache=True)
+def _normal_stream(s0, n):
+    out = np.empty(n)
+    s = np.uint64(s0)
+    for i in range(n):
+        z, s = normal_s(s)
+        out[i] = z
+    return out
+
+
+def test_normal_stream_golden_values():
+    """The scalar ziggurat stream from state 12345 is pinned (2e6 draws, 503 of them in the
+    tail): values recorded before the slow path was split off ``normal_s``, so any change
+    of the stream (and of every seeded Brownian path) shows here."""
+    z = _normal_stream(12345, 2_000_000)
+    assert z[:4].tolist() == [-0.17574913260643563, 0.13814878291656976, 0.29200969411943484,
+                              0.17951101927779026]
+    assert int(np.sum(np.abs(z) > _ZIG_R)) == 503
+    assert float(z.sum()) == pytest.approx(141.39659530756774, rel=1e-12)
+    assert float((z * z).sum()) == pytest.approx(1997863.5880879632, rel=1e-12)
