@@ -450,11 +450,15 @@ def advance_particles(mesh, flow, particles, *, dt: float, n_steps: int, t0: flo
     p = particles
     if wall_bounds is None:
         wall_bounds = wall_face_bounds(mesh)
-    advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
-            mesh.bface_xyz, wall_bounds, wall_ptr, wall_idx, flow.uvt, flow.ovt, flow.lapU,
-            np.asarray(patch_kind, np.int8), patch_en, patch_et,
-            p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
-            p.a, p.m, p.inertia, force, torque, scheme,
-            flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
-            J, float(wall_reach), order_by_cell(p.cell, mesh.n_tets), stats)
+    # ~16 chunks per thread: the scheduler balances a worker that starts late or particles
+    # that leave early; two static halves made 2-thread runs at N = 1e4 vary by +-20 %
+    chunk = max(64, -(-n // (16 * nb.get_num_threads())))
+    with nb.parallel_chunksize(chunk):
+        advance(mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
+                mesh.bface_xyz, wall_bounds, wall_ptr, wall_idx, flow.uvt, flow.ovt, flow.lapU,
+                np.asarray(patch_kind, np.int8), patch_en, patch_et,
+                p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch, p.t_fate, p.rng,
+                p.a, p.m, p.inertia, force, torque, scheme,
+                flow.mu, kT, dt, int(n_steps), t0, faxen, rotation, kT > 0.0, brownian_torque,
+                J, float(wall_reach), order_by_cell(p.cell, mesh.n_tets), stats)
     return stats

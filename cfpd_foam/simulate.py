@@ -210,13 +210,9 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
     Returns:
         The time reached [s].
     """
-    import numba
-
-    if threads:
-        numba.set_num_threads(int(threads))
+    _set_threads(threads)
     cfg = job.cfg
     p = job.particles
-    m = job.case.mesh
     dt = cfg.delta_t
     t = cfg.injection.time
     total_steps = min(cfg.max_steps, int(round((cfg.end_time - t) / dt)))
@@ -226,13 +222,7 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
     done, k = 0, 0
     while done < total_steps:
         n = min(per_write, total_steps - done)
-        advance_particles(m, job.flow, p, dt=dt, n_steps=n, t0=t, kT=job.kT, force=job.force,
-                          torque=job.torque, scheme=job.scheme, patch_kind=job.patch_kind,
-                          patch_en=job.patch_en, patch_et=job.patch_et, wall_ptr=job.wall_ptr,
-                          wall_idx=job.wall_idx, wall_reach=job.wall_reach,
-                          wall_bounds=job.wall_bounds,
-                          faxen=cfg.faxen, rotation=cfg.rotation,
-                          brownian_torque=cfg.brownian_torque, stats=job.stats)
+        _advance(job, n, t)
         done += n
         k += 1
         t = cfg.injection.time + done * dt
@@ -243,3 +233,27 @@ def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = 
         if not np.any(p.fate == ACTIVE):
             break
     return t
+
+
+def start_kernels(job: Job, threads: int | None = None) -> None:
+    """Load the compiled stepping kernel and start its thread pool (a zero-step call that
+    changes no particle), so that the first interval's timing is the stepping alone."""
+    _set_threads(threads)
+    _advance(job, 0, job.cfg.injection.time)
+
+
+def _set_threads(threads: int | None) -> None:
+    if threads:
+        import numba
+
+        numba.set_num_threads(int(threads))
+
+
+def _advance(job: Job, n_steps: int, t0: float) -> None:
+    cfg = job.cfg
+    advance_particles(job.case.mesh, job.flow, job.particles, dt=cfg.delta_t, n_steps=n_steps,
+                      t0=t0, kT=job.kT, force=job.force, torque=job.torque, scheme=job.scheme,
+                      patch_kind=job.patch_kind, patch_en=job.patch_en, patch_et=job.patch_et,
+                      wall_ptr=job.wall_ptr, wall_idx=job.wall_idx, wall_reach=job.wall_reach,
+                      wall_bounds=job.wall_bounds, faxen=cfg.faxen, rotation=cfg.rotation,
+                      brownian_torque=cfg.brownian_torque, stats=job.stats)

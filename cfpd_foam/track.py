@@ -103,7 +103,7 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     from .io.summary import summarize, write_summary
     from .io.trajectory import mark_fates, new_trajectory, record, track_selection
     from .io.vtk import write_positions_series, write_tracks
-    from .simulate import prepare, run
+    from .simulate import prepare, run, start_kernels
 
     timings = {}
     from .foam.case import check_case_dir
@@ -148,6 +148,9 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
             bar.n = int(100 * f)
             bar.refresh()
 
+    t_k = time.perf_counter()
+    start_kernels(job, threads)
+    timings["kernels_s"] = time.perf_counter() - t_k
     t2 = time.perf_counter()
     t_end = run(job, on_output, progress, threads)
     timings["tracking_s"] = time.perf_counter() - t2
