@@ -466,8 +466,8 @@ def wall_candidates(mesh: TetMesh, wall_patch_mask: np.ndarray, a_max: float
     if wf.size == 0 or n == 0:
         return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     fx = mesh.bface_xyz[wf]                                   # (F, 9)
-    fc = fx.reshape(-1, 3, 3).mean(axis=1)
-    rf = np.linalg.norm(fx.reshape(-1, 3, 3) - fc[:, None], axis=2).max(axis=1)
+    bounds = wall_face_bounds(mesh)[wf]
+    fc, rf = bounds[:, :3], bounds[:, 3]
     rc = np.linalg.norm(mesh.points[mesh.tets] - mesh.centroids[:, None], axis=2).max(axis=1)
     h = float(rc.max() + a_max + rf.max()) * (1.0 + 1e-9)     # largest centre-centre reach
     lo = fc.min(axis=0)

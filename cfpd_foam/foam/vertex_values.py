@@ -110,8 +110,6 @@ def vertex_values(
     # corrected samples the values are already carried to the vertex, so only the mean
     # is fitted (the gradient rows reduce to the Tikhonov term and give 0)
     wsum = np.bincount(sv, weights=w, minlength=n_pts)
-    h = np.sqrt(np.bincount(sv, weights=w * d2, minlength=n_pts) / np.maximum(wsum, 1e-300))
-    h = np.where(h > 0, h, 1.0)
     out = np.zeros((n_pts, k))
     used = wsum > 0
     if corrected:
@@ -119,6 +117,8 @@ def vertex_values(
             out[used, c] = (np.bincount(sv, weights=w * sample_values(c), minlength=n_pts)[used]
                             / wsum[used])
     else:
+        h = np.sqrt(np.bincount(sv, weights=w * d2, minlength=n_pts) / np.maximum(wsum, 1e-300))
+        h = np.where(h > 0, h, 1.0)
         basis = np.empty((sv.size, 4))
         basis[:, 0] = 1.0
         basis[:, 1:] = dx / h[sv, None]
