@@ -1,0 +1,113 @@
+"""Declarations shared by every physics part: parameters, needs, registries.
+
+A *part* is a small numba-compiled function plus a declaration of what it needs and of
+its parameters.  The declaration is written once and feeds the settings schema
+(``config``), ``python -m cfpd_foam.config --example``, the README table and the error
+messages ("valid names are ..."); the function is folded into the stepping kernels by
+``cfpd_foam.drivers.build``.  Registering is by subclassing (``__init_subclass__``), in
+the spirit of OpenFOAM's run-time selection tables.
+
+Force and torque terms (Q^p of Eq. 8) share one kernel signature, so that any set of them
+can be summed into one function::
+
+    kernel(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, uz, G)
+        -> (fx, fy, fz, tx, ty, tz)
+
+    par      (P,) float64, the term's packed parameters (``pack``)
+    a, m     radius [m], mass [kg]; rho_p particle density [kg/m^3]
+    rho_f    fluid density [kg/m^3]; mu dynamic viscosity [Pa s]
+    v, w     particle velocity [m/s] and angular velocity [rad/s]
+    u        fluid velocity U at the centre [m/s] (without the Faxen term)
+    G        9-tuple, G[3 i + j] = dU_i/dx_j [1/s] at the centre (zeros unless a term of
+             the run declares ``"gradU"`` in ``needs``)
+    returns  force [N] and torque [N m] on the particle
+
+Terms are evaluated with the state at the start of the step and held fixed over it
+(they enter the drift velocity w = U + F / beta of the exact update).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+# what a part may ask the flow sample for
+NEEDS = frozenset({"U", "gradU", "lapU", "Omega"})
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of a part, as it appears in ``constant/trackProperties``.
+
+    ``name`` is the entry inside the part's sub-dictionary, ``default`` the value as
+    written in the dictionary (None: required), ``unit`` SI, ``help`` one line,
+    ``parse`` the validator (takes the parsed dictionary value, returns the Python value,
+    raises ``settings_types.Bad`` with what was expected).
+    """
+
+    name: str
+    default: str | None
+    unit: str
+    help: str
+    parse: Callable[[Any], Any] = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a part may use to pack its parameters: the fluid and the gravity vector."""
+
+    rho_f: float        # [kg/m^3]
+    mu: float           # [Pa s]
+    gravity: tuple      # (3,) [m/s^2]
+    temperature: float  # [K]
+
+
+class ForceTerm:
+    """Base of the force and torque terms; subclasses register themselves.
+
+    Class attributes of a subclass:
+        name:    registry name, the entry ``forces.<name>`` of trackProperties
+        help:    one line for the schema table
+        default_on: whether the term is on when the dictionary does not say
+        models:  models the term applies to (others: it is off and may not be switched on)
+        needs:   subset of NEEDS the kernel reads
+        params:  tuple of Param
+        kernel:  the numba function (signature in the module docstring), inline="always"
+    """
+
+    name: ClassVar[str]
+    help: ClassVar[str]
+    default_on: ClassVar[bool] = False
+    models: ClassVar[tuple[str, ...]] = ("inertial", "brownian")
+    needs: ClassVar[frozenset[str]] = frozenset({"U"})
+    params: ClassVar[tuple[Param, ...]] = ()
+    kernel: ClassVar[Any]
+
+    registry: ClassVar[dict[str, type[ForceTerm]]] = {}
+
+    def __init_subclass__(cls, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        if not isinstance(cls.__dict__.get("name"), str):
+            raise TypeError(f"{cls.__qualname__}: a ForceTerm needs a 'name'")
+        if cls.name in ForceTerm.registry:
+            raise TypeError(f"force term {cls.name!r} registered twice")
+        bad = set(cls.needs) - NEEDS
+        if bad:
+            raise TypeError(f"{cls.__qualname__}: unknown needs {sorted(bad)}")
+        ForceTerm.registry[cls.name] = cls
+
+    @classmethod
+    def pack(cls, values: Mapping[str, Any], ctx: RunContext) -> np.ndarray:
+        """The (P,) float64 parameter vector for the kernel from the parsed ``values``
+        (one per Param, by name).  Default: the numeric parameters in declaration order."""
+        return np.array([float(values[p.name]) for p in cls.params], dtype=np.float64)
+
+
+def force_terms() -> dict[str, type[ForceTerm]]:
+    """All registered force terms by name (importing the bundled ones first)."""
+    from . import forces  # noqa: F401  (registers the bundled terms)
+
+    return dict(ForceTerm.registry)
