@@ -119,15 +119,32 @@ def velocity_at(uvt, c, l1, l2, l3):
             u[2] + l1 * u[5] + l2 * u[8] + l3 * u[11])
 
 
+@nb.njit(cache=True, inline="always")
+def gradient_at(G_vert, tets, c, l0, l1, l2, l3):
+    """grad U at barycentric coordinates (xi_0..xi_3) in tet c (Eq. 41): a 9-tuple,
+    element 3 i + j = dU_i/dx_j [1/s]."""
+    v0, v1, v2, v3 = tets[c, 0], tets[c, 1], tets[c, 2], tets[c, 3]
+    g0, g1, g2, g3 = G_vert[v0], G_vert[v1], G_vert[v2], G_vert[v3]
+    return (l0 * g0[0] + l1 * g1[0] + l2 * g2[0] + l3 * g3[0],
+            l0 * g0[1] + l1 * g1[1] + l2 * g2[1] + l3 * g3[1],
+            l0 * g0[2] + l1 * g1[2] + l2 * g2[2] + l3 * g3[2],
+            l0 * g0[3] + l1 * g1[3] + l2 * g2[3] + l3 * g3[3],
+            l0 * g0[4] + l1 * g1[4] + l2 * g2[4] + l3 * g3[4],
+            l0 * g0[5] + l1 * g1[5] + l2 * g2[5] + l3 * g3[5],
+            l0 * g0[6] + l1 * g1[6] + l2 * g2[6] + l3 * g3[6],
+            l0 * g0[7] + l1 * g1[7] + l2 * g2[7] + l3 * g3[7],
+            l0 * g0[8] + l1 * g1[8] + l2 * g2[8] + l3 * g3[8])
+
+
 @nb.njit(cache=True, parallel=True)
 def _sample(geo, uvt, G_vert, tets, cells, pts, U, G):
     for i in nb.prange(pts.shape[0]):
         c = cells[i]
         l0, l1, l2, l3 = bary(geo, c, pts[i, 0], pts[i, 1], pts[i, 2])
         U[i, 0], U[i, 1], U[i, 2] = velocity_at(uvt, c, l1, l2, l3)
+        g = gradient_at(G_vert, tets, c, l0, l1, l2, l3)
         for m in range(9):
-            G[i, m] = (l0 * G_vert[tets[c, 0], m] + l1 * G_vert[tets[c, 1], m]
-                       + l2 * G_vert[tets[c, 2], m] + l3 * G_vert[tets[c, 3], m])
+            G[i, m] = g[m]
 
 
 def sample(mesh: TetMesh, flow: FrozenFlow, cells: np.ndarray, pts: np.ndarray

@@ -18,6 +18,14 @@ DEPOSITED = 1
 ESCAPED = 2
 FATE_NAMES = {ACTIVE: "active", DEPOSITED: "deposited", ESCAPED: "escaped"}
 
+# patch actions: what a boundary patch does to a particle that reaches it
+DEPOSIT = 0
+REBOUND = 1
+ESCAPE = 2
+REFLECT = 3
+PATCH_ACTIONS = {"deposit": DEPOSIT, "rebound": REBOUND, "escape": ESCAPE, "reflect": REFLECT}
+PATCH_ACTION_NAMES = {v: k for k, v in PATCH_ACTIONS.items()}
+
 # J~ = I / (m a^2) of a homogeneous solid sphere
 SOLID_SPHERE_J = 0.4
 

@@ -8,22 +8,21 @@ Python only loops over output intervals; each interval is one kernel call.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import config as cfgmod
-from .engine import advance_particles, empty_stats
+from .drivers import RunSetup, advance, pack_terms, setup_run
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
-from .forces import gravity_buoyancy
-from .hydro import relaxation_time
 from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
-from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
+from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
-from .particles import ACTIVE, ParticleSet, make_particles
+from .particles import ACTIVE, DEPOSIT, REBOUND, ParticleSet, make_particles
+from .physics.parts import RunContext
+from .physics.resistance import relaxation_time, stokes_drag
 
 log = logging.getLogger(__name__)
 
@@ -39,18 +38,7 @@ class Job:
     flow: FrozenFlow
     particles: ParticleSet
     injection: InjectionResult
-    force: np.ndarray
-    torque: np.ndarray
-    scheme: np.ndarray
-    patch_kind: np.ndarray
-    patch_en: np.ndarray
-    patch_et: np.ndarray
-    wall_ptr: np.ndarray
-    wall_idx: np.ndarray
-    wall_reach: float
-    wall_bounds: np.ndarray
-    kT: float
-    stats: np.ndarray
+    setup: RunSetup
     diagnostics: dict
 
 
@@ -94,7 +82,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         else:
             dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
-    wall_mask = kind != cfgmod.ESCAPE
+    wall_mask = (kind == DEPOSIT) | (kind == REBOUND)
     # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
@@ -128,15 +116,13 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         from .flow import vorticity_half
         particles.omega[:] = vorticity_half(G)
     n = particles.n
+    terms = run_terms(cfg)
     if cfg.model == "tracer":
-        force = np.zeros((n, 3))
         scheme = np.full(n, SCHEME_TRACER, dtype=np.int8)
         tau = np.zeros(n)
     else:
-        force = gravity_buoyancy(particles.m, particles.rho, cfg.fluid.rho, cfg.gravity)
         tau = relaxation_time(particles.m, cfg.fluid.mu, particles.a)
         scheme = choose_scheme(cfg.delta_t, tau, cfg.integrator).astype(np.int8)
-    torque = np.zeros((n, 3))
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
     if kT > 0 and n:
         # Brownian particles whose inertia is resolved start in equilibrium with the fluid:
@@ -148,25 +134,49 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         if cfg.rotation and cfg.brownian_torque:
             particles.omega[ex] += (rng.normal(size=(k, 3))
                                     * np.sqrt(kT / particles.inertia[ex])[:, None])
-    diag = diagnostics(cfg, particles, U, tau, force, case)
-    return Job(cfg, case, flow, particles, res, force, torque, scheme, kind.astype(np.int8),
-               en.astype(np.float64), et.astype(np.float64), wall_ptr, wall_idx, wall_reach,
-               wall_face_bounds(mesh), kT, empty_stats(n), diag)
+    setup = setup_run(mesh, particles, dt=cfg.delta_t, mu=cfg.fluid.mu, rho_f=cfg.fluid.rho,
+                      kT=kT, scheme=scheme, terms=terms, patch_action=kind.astype(np.int8),
+                      patch_en=en.astype(np.float64), patch_et=et.astype(np.float64),
+                      wall_ptr=wall_ptr, wall_idx=wall_idx, wall_reach=wall_reach,
+                      wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
+                      rotation=cfg.rotation and cfg.model != "tracer",
+                      brownian_torque=cfg.brownian_torque, driver=cfg.driver)
+    slip = terminal_slip(cfg, particles)
+    diag = diagnostics(cfg, particles, U, tau, slip, case)
+    return Job(cfg, case, flow, particles, res, setup, diag)
+
+
+def run_terms(cfg: cfgmod.TrackConfig) -> dict[str, np.ndarray]:
+    """The packed force terms of the run (none for tracers), in the settings' order."""
+    if cfg.model == "tracer":
+        return {}
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    return pack_terms(dict(cfg.forces), ctx)
+
+
+def terminal_slip(cfg: cfgmod.TrackConfig, particles: ParticleSet) -> np.ndarray:
+    """(N,) speed [m/s] at which the Stokes drag balances weight minus buoyancy (zero
+    without the gravity term)."""
+    if cfg.model == "tracer" or "gravity" not in dict(cfg.forces):
+        return np.zeros(particles.n)
+    g = float(np.linalg.norm(cfg.gravity))
+    w = particles.m * np.abs(1.0 - cfg.fluid.rho / particles.rho) * g
+    return w / stokes_drag(cfg.fluid.mu, particles.a)
 
 
 def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
-                force: np.ndarray, case: LoadedCase) -> dict:
+                slip_term: np.ndarray, case: LoadedCase) -> dict:
     """tau_p, particle Reynolds and Stokes numbers at injection (warns when Re_p > 1).
 
     Re_p = 2 a |u_slip| rho_f / mu with u_slip the larger of the injection slip and the
-    terminal slip F / beta; St = tau_p U_ref / L_ref with U_ref the largest vertex speed
+    terminal settling slip ``slip_term`` [m/s]; St = tau_p U_ref / L_ref with U_ref the largest vertex speed
     and L_ref the smallest extent of the mesh bounding box.
     """
     if particles.n == 0 or cfg.model == "tracer":
         return {"model": cfg.model}
     mu, rho = cfg.fluid.mu, cfg.fluid.rho
-    beta = 6 * math.pi * mu * particles.a
-    slip_term = np.linalg.norm(force, axis=1) / beta
+    beta = stokes_drag(mu, particles.a)
     slip_inj = np.linalg.norm(particles.v - U, axis=1)
     slip = np.maximum(slip_term, slip_inj)
     re_p = 2 * particles.a * slip * rho / mu
@@ -250,10 +260,4 @@ def _set_threads(threads: int | None) -> None:
 
 
 def _advance(job: Job, n_steps: int, t0: float) -> None:
-    cfg = job.cfg
-    advance_particles(job.case.mesh, job.flow, job.particles, dt=cfg.delta_t, n_steps=n_steps,
-                      t0=t0, kT=job.kT, force=job.force, torque=job.torque, scheme=job.scheme,
-                      patch_kind=job.patch_kind, patch_en=job.patch_en, patch_et=job.patch_et,
-                      wall_ptr=job.wall_ptr, wall_idx=job.wall_idx, wall_reach=job.wall_reach,
-                      wall_bounds=job.wall_bounds, faxen=cfg.faxen, rotation=cfg.rotation,
-                      brownian_torque=cfg.brownian_torque, stats=job.stats)
+    advance(job.case.mesh, job.flow, job.particles, job.setup, n_steps, t0)

@@ -1,0 +1,184 @@
+"""Drivers: step particles through the frozen flow with the run's physics parts.
+
+``setup_run`` gathers what the kernels need for a run (schemes, the per-particle step
+coefficients from the resistance part, the packed force terms, the patch table, the wall
+lists, the per-particle skin and counters); ``advance`` moves the particles by a number
+of steps with the *fused* driver (each particle's steps back to back: the fast path for
+non-interacting particles) or the *lockstep* driver (all particles one step at a time,
+the seam for interactions).  Both run the same compiled phases (``kernels``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from ..integrators.ou import SCHEME_EXACT
+from ..mesh import wall_candidates, wall_face_bounds
+from ..particles import DEPOSIT, ESCAPE, REBOUND, SOLID_SPHERE_J, ParticleSet
+from ..physics.parts import RunContext, force_terms
+from .build import KernelSpec, kernels_for, spec_for
+from .kernels import N_COEF, N_SAMPLE, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
+
+DRIVERS = ("fused", "lockstep")
+
+__all__ = ["DRIVERS", "RunSetup", "N_STATS", "STAT_NAMES", "advance", "advance_particles",
+           "pack_terms", "setup_run"]
+
+
+@dataclass
+class RunSetup:
+    """Per-run inputs of the kernels (SI units; N particles, P patches).
+
+    dt [s], kT [J], rho_f [kg/m^3], mu [Pa s], J = I / (m a^2); faxen, rotation switches;
+    scheme (N,) int8; coef (N, N_COEF) step coefficients; terms {name: (k,) packed
+    parameters}, par their concatenation; patch_action / patch_en / patch_et (P,);
+    wall_ptr / wall_idx wall lists for radius wall_reach [m], wall_bounds (B, 5);
+    gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep'.
+    """
+
+    dt: float
+    kT: float
+    rho_f: float
+    mu: float
+    J: float
+    faxen: bool
+    rotation: bool
+    scheme: np.ndarray
+    coef: np.ndarray
+    terms: dict[str, np.ndarray]
+    par: np.ndarray
+    patch_action: np.ndarray
+    patch_en: np.ndarray
+    patch_et: np.ndarray
+    wall_ptr: np.ndarray
+    wall_idx: np.ndarray
+    wall_reach: float
+    wall_bounds: np.ndarray
+    gap: np.ndarray
+    stats: np.ndarray
+    driver: str = "fused"
+    spec: KernelSpec = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.spec = spec_for(self.terms)
+
+    def counters(self) -> dict[str, int]:
+        """Totals of the engine counters, by name (``kernels.STAT_NAMES``)."""
+        tot = self.stats.sum(axis=0)
+        return {name: int(tot[k]) for k, name in enumerate(STAT_NAMES)}
+
+
+def pack_terms(enabled: dict[str, dict], ctx: RunContext) -> dict[str, np.ndarray]:
+    """Packed parameters {name: (k,) float64} of the enabled force terms, in the order
+    given; ``enabled`` maps a registered term name to its parsed parameter values."""
+    reg = force_terms()
+    out = {}
+    for name, values in enabled.items():
+        par = np.ascontiguousarray(reg[name].pack(values, ctx), dtype=np.float64).ravel()
+        out[name] = par
+    return out
+
+
+def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: float,
+              kT: float = 0.0, scheme: np.ndarray | None = None,
+              terms: dict[str, np.ndarray] | None = None,
+              patch_action: np.ndarray | None = None, patch_en: np.ndarray | None = None,
+              patch_et: np.ndarray | None = None, wall_ptr: np.ndarray | None = None,
+              wall_idx: np.ndarray | None = None, wall_reach: float | None = None,
+              wall_bounds: np.ndarray | None = None, faxen: bool = True,
+              rotation: bool = True, brownian_torque: bool = True,
+              J: float = SOLID_SPHERE_J, driver: str = "fused") -> RunSetup:
+    """Everything ``advance`` needs for a run besides mesh, flow and particles.
+
+    Args:
+        mesh: TetMesh; particles: ParticleSet (its radii, masses, inertia are read).
+        dt: time step [s]; mu: viscosity [Pa s]; rho_f: fluid density [kg/m^3];
+        kT: thermal energy [J] (0: no Brownian force or torque).
+        scheme: (N,) int8 ``integrators.SCHEME_*``; exact OU if None.
+        terms: packed force terms (``pack_terms``); none if None.
+        patch_action / patch_en / patch_et: (P,) patch table (default: deposit on
+            ``wall`` patches, escape elsewhere, e = et = 1; resolve it with
+            ``patches.patch_interactions`` for a run).
+        wall_ptr, wall_idx: ``mesh.wall_candidates`` for the deposit and rebound patches,
+            built for radius wall_reach [m] (built here if None, for the largest radius).
+        faxen, rotation, brownian_torque: switches; J = I / (m a^2).
+        driver: 'fused' (non-interacting particles) or 'lockstep'.
+    """
+    if driver not in DRIVERS:
+        raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
+    n = particles.n
+    scheme = (np.full(n, SCHEME_EXACT, np.int8) if scheme is None
+              else np.ascontiguousarray(scheme, np.int8))
+    npatch = len(mesh.patch_names)
+    if patch_action is None:
+        patch_action = np.array([DEPOSIT if t == "wall" else ESCAPE for t in mesh.patch_types],
+                                dtype=np.int8)
+    patch_action = np.ascontiguousarray(patch_action, np.int8)
+    patch_en = np.ones(npatch) if patch_en is None else np.asarray(patch_en, np.float64)
+    patch_et = np.ones(npatch) if patch_et is None else np.asarray(patch_et, np.float64)
+    if wall_reach is None:
+        wall_reach = float(particles.a.max()) if n else 0.0
+    if wall_ptr is None:
+        walls = (patch_action == DEPOSIT) | (patch_action == REBOUND)
+        wall_ptr, wall_idx = wall_candidates(mesh, walls, wall_reach)
+    if wall_bounds is None:
+        wall_bounds = wall_face_bounds(mesh)
+    terms = {} if terms is None else dict(terms)
+    par = (np.concatenate(list(terms.values())) if terms else np.zeros(0)).astype(np.float64)
+    coef = np.empty((n, N_COEF))
+    step_coefficients(scheme, particles.a, particles.m, particles.inertia, float(mu),
+                      float(kT), float(dt), bool(rotation), bool(brownian_torque), coef)
+    return RunSetup(dt=float(dt), kT=float(kT), rho_f=float(rho_f), mu=float(mu), J=float(J),
+                    faxen=bool(faxen), rotation=bool(rotation), scheme=scheme, coef=coef,
+                    terms=terms, par=par, patch_action=patch_action, patch_en=patch_en,
+                    patch_et=patch_et, wall_ptr=wall_ptr, wall_idx=wall_idx,
+                    wall_reach=float(wall_reach), wall_bounds=wall_bounds,
+                    gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
+                    driver=driver)
+
+
+def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
+            t0: float = 0.0) -> None:
+    """Advance the ACTIVE particles by n_steps steps of setup.dt from t0 [s], in place
+    (particles, setup.gap, setup.stats)."""
+    k = kernels_for(setup.spec)
+    p, s = particles, setup
+    n = p.n
+    order = order_by_cell(p.cell, mesh.n_tets)
+    # ~16 chunks per thread: the scheduler balances a worker that starts late or particles
+    # that leave early; two static halves made 2-thread runs at N = 1e4 vary by +-20 %
+    chunk = max(64, -(-n // (16 * nb.get_num_threads())))
+    M = (mesh.geo, mesh.neighbours, mesh.tets, mesh.bface_patch, mesh.bface_normal,
+         mesh.bface_xyz, s.wall_bounds, s.wall_ptr, s.wall_idx)
+    F = (flow.uvt, flow.ovt, flow.lapU, flow.G_vert)
+    B = (s.patch_action, s.patch_en, s.patch_et)
+    R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach)
+    args = (M, F, B, R, s.par, s.coef, p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch,
+            p.t_fate, p.rng, s.gap, p.a, p.m, p.rho, s.scheme, int(n_steps), float(t0), order,
+            s.stats)
+    with nb.parallel_chunksize(chunk):
+        if s.driver == "fused":
+            k.advance_fused(*args)
+        else:
+            k.advance_lockstep(*args, np.zeros((n, N_SAMPLE)), np.zeros((n, 6)))
+
+
+def advance_particles(mesh, flow, particles: ParticleSet, *, dt: float, n_steps: int,
+                      t0: float = 0.0, gravity=None, driver: str = "fused",
+                      setup: RunSetup | None = None, **kw) -> RunSetup:
+    """Set up (unless ``setup`` is given) and advance in one call; returns the setup, whose
+    ``stats`` hold the counters.  ``gravity`` (3,) [m/s^2] switches on the gravity term;
+    other keywords go to ``setup_run`` (kT, scheme, terms, patch_action, faxen, ...)."""
+    if setup is None:
+        terms = dict(kw.pop("terms", None) or {})
+        if gravity is not None:
+            ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=tuple(gravity),
+                             temperature=0.0)
+            terms = {**pack_terms({"gravity": {}}, ctx), **terms}
+        setup = setup_run(mesh, particles, dt=dt, mu=flow.mu, rho_f=flow.rho, terms=terms,
+                          driver=driver, **kw)
+    advance(mesh, flow, particles, setup, n_steps, t0)
+    return setup

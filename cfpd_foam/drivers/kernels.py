@@ -1,0 +1,450 @@
+"""The stepping kernels: one particle step in two phases, and the two drivers.
+
+A step of one particle is
+
+* ``sample_and_forces`` (phase 1): interpolate the flow at the centre (Eq. 41) — U, the
+  Faxen-corrected U + a^2 lap U / 6 (Eq. 65), Omega = curl U / 2 (Eq. 66), grad U when a
+  term needs it — and sum the local force and torque terms Q^p (``local_forces``, folded
+  from the registered terms of the run by ``drivers.build``); tracers take their RK4
+  velocity here;
+* ``integrate_and_move`` (phase 2): add the forces and torques of the interactions (pair
+  and many-body terms, computed for all particles between the phases), update (r, v) and
+  (theta, omega) with the particle's scheme — exact Ornstein-Uhlenbeck for any dt/tau_p,
+  overdamped, or the tracer's RK4 step — walk the mesh to the new centre with the patch
+  actions at boundary faces, and test the sphere against the wall faces near it.
+
+``advance_fused`` runs both phases back to back for each particle over all its steps
+(parallel over particles, the tets of a particle stay in cache): the fast path for
+particles that do not interact.  ``advance_lockstep`` moves all particles one step at a
+time — phase 1 for all, the interactions, phase 2 for all — which is what hydrodynamic
+interactions and collisions need.  Both call the same two phase functions with the same
+per-particle random streams, so for non-interacting particles they give bit-identical
+results.
+
+This file is compiled once per *kernel spec* (the set of force terms of a run):
+``drivers.build`` writes a copy in which the import marked ASSEMBLY is replaced by the
+run's ``local_forces``, so that numba inlines the terms and caches the result per spec.
+Imported as it is, it carries the default assembly (gravity only).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from cfpd_foam.drivers.assembly_default import NEEDS_GRAD, local_forces  # ASSEMBLY
+from cfpd_foam.flow import gradient_at, velocity_at
+from cfpd_foam.integrators.ou import (
+    SCHEME_EXACT,
+    SCHEME_OVERDAMPED,
+    SCHEME_TRACER,
+    ou_coefficients,
+    ou_step,
+    overdamped_coefficients,
+)
+from cfpd_foam.integrators.quaternion import rotate_quat
+from cfpd_foam.integrators.rk4 import rk4_velocity
+from cfpd_foam.mesh import (
+    BARY_TOL,
+    WALK_BOUNDARY,
+    WALK_INSIDE,
+    bary,
+    walk,
+    walk_from,
+    wall_gap_bound,
+)
+from cfpd_foam.particles import ACTIVE, DEPOSITED, ESCAPED
+from cfpd_foam.physics.boundaries import (
+    CONTACT_DEPOSITED,
+    CONTACT_REJECTED,
+    CROSS_CONTINUE,
+    CROSS_DEPOSITED,
+    CROSS_ESCAPED,
+    face_crossing,
+    wall_contact,
+)
+from cfpd_foam.physics.resistance.stokes import self_resistance
+
+# per-particle counters in ``stats``
+STAT_CROSSINGS = 0      # internal faces crossed
+STAT_REBOUNDS = 1       # wall rebounds and inflow reflections
+STAT_WALK_RETRY = 2     # walks that hit the step bound and were retried
+STAT_REJECTED = 3       # steps rejected because the walk could not be completed
+N_STATS = 4
+STAT_NAMES = ("face_crossings", "rebounds", "walk_retries", "rejected_steps")
+
+# per-particle step coefficients (``step_coefficients``)
+C_BETA, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
+C_BETA_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11, 12, 13, 14, 15
+N_COEF = 16
+
+# phase-1 results per particle (lockstep): U (Faxen), Omega, F, T
+N_SAMPLE = 12
+
+MAX_WALK = 10000
+MAX_BOUNCES = 8
+_ZERO9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@nb.njit(cache=True, parallel=True)
+def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torque, out):
+    """Fill out (N, N_COEF) with each particle's resistance and update coefficients.
+
+    Resistance from ``physics.resistance.self_resistance`` (beta, beta_r); translation:
+    the exact-OU coefficients (e1, f1, s_rr, s_vr, s_vv) of ``integrators.ou`` for
+    tau_p = m / beta and kT/m, or the overdamped amplitude s_od; the same for rotation
+    with tau_r = I / beta_r and kT/I (rotational noise only with ``brownian_torque``).
+    A solid sphere has tau_r = 0.3 tau_p, so an overdamped particle is overdamped in
+    rotation too.  Inputs: scheme (N,) int8, a, m, inertia (N,) [m, kg, kg m^2], mu [Pa s],
+    kT [J] (0: no noise), dt [s].
+    """
+    for i in nb.prange(scheme.shape[0]):
+        sch = scheme[i]
+        for k in range(N_COEF):
+            out[i, k] = 0.0
+        if sch == SCHEME_TRACER:
+            continue
+        beta, beta_r = self_resistance(mu, a[i])
+        out[i, C_BETA] = beta
+        tau = m[i] / beta
+        kTm = kT / m[i]
+        if sch == SCHEME_EXACT:
+            (out[i, C_E1], out[i, C_F1], out[i, C_SRR], out[i, C_SVR],
+             out[i, C_SVV]) = ou_coefficients(dt, tau, kTm)
+        else:
+            out[i, C_SOD] = overdamped_coefficients(dt, tau, kTm)
+        out[i, C_NOISE] = 1.0 if kTm > 0.0 else 0.0
+        if rotation:
+            out[i, C_BETA_R] = beta_r
+            tau_r = inertia[i] / beta_r
+            kTI = kT / inertia[i] if brownian_torque else 0.0
+            if sch == SCHEME_OVERDAMPED:
+                out[i, C_RF1] = tau_r
+                out[i, C_RSOD] = overdamped_coefficients(dt, tau_r, kTI)
+            else:
+                (out[i, C_RE1], out[i, C_RF1], out[i, C_RSRR], out[i, C_RSVR],
+                 out[i, C_RSVV]) = ou_coefficients(dt, tau_r, kTI)
+            out[i, C_NOISE_R] = 1.0 if kTI > 0.0 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+                      a, m, rho_p, sch):
+    """Phase 1 of a step: returns (U_f (3), Omega (3), F (3), T (3)).
+
+    M, F, R are the mesh, flow and run tuples (``mesh_tuple``, ``flow_tuple``,
+    ``run_tuple``); c, l the particle's tet and barycentrics; r, v, w its centre [m],
+    velocity [m/s], angular velocity [rad/s]; a, m, rho_p its radius, mass, density;
+    sch its scheme.
+
+    U_f [m/s] is the fluid velocity the particle is dragged towards (Faxen-corrected,
+    Eq. 65; for a tracer its RK4 mean velocity over the step); Omega [rad/s] the fluid's
+    angular velocity (zero without rotation); F [N], T [N m] the sum of the run's local
+    force and torque terms at the start of the step.
+    """
+    geo, neighbours, tets = M[0], M[1], M[2]
+    uvt, ovt, lapU, G_vert = F
+    rho_f, mu, dt, faxen, rotation = R[0], R[1], R[2], R[3], R[4]
+    if sch == SCHEME_TRACER:
+        ux, uy, uz = rk4_velocity(geo, neighbours, uvt, c, rx, ry, rz, l1, l2, l3, dt)
+        return ux, uy, uz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    ux, uy, uz = velocity_at(uvt, c, l1, l2, l3)
+    if NEEDS_GRAD:
+        G = gradient_at(G_vert, tets, c, l0, l1, l2, l3)
+    else:
+        G = _ZERO9
+    fx, fy, fz, tx, ty, tz = local_forces(par, a, m, rho_p, rho_f, mu, vx, vy, vz,
+                                          wx, wy, wz, ux, uy, uz, G)
+    if faxen:
+        fa = a * a / 6.0
+        ux += fa * lapU[c, 0]
+        uy += fa * lapU[c, 1]
+        uz += fa * lapU[c, 2]
+    if rotation:
+        ox, oy, oz = velocity_at(ovt, c, l1, l2, l3)
+    else:
+        ox = oy = oz = 0.0
+    return ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz
+
+
+@nb.njit(cache=True, inline="always")
+def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+                       quat, gap, st_rng, a, sch, t_now, out):
+    """Phase 2 of a step of particle i: update, walk, boundaries, wall contact.
+
+    smp = (U_f (3), Omega (3), F (3), T (3)) as from ``sample_and_forces`` with F, T
+    [N, N m] the total forces and torques (local terms + interactions); lam = (l0..l3)
+    the barycentrics in tet c; quat = (q0..q3); B the patch table tuple; out = (fate,
+    patch, t_fate, stats) arrays.  Writes fate / patch / t_fate / stats[i]
+    when the particle deposits or escapes (or a walk fails); returns the new state
+    (c, l0..l3, r, v, omega, q, gap, rng state).
+
+    Wall contact uses a skin: ``gap`` is a lower bound of the particle's distance to the
+    nearest wall minus its radius, reduced by each displacement; the nearest wall face is
+    searched only when it reaches zero (-1: search now).
+    """
+    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+     wall_idx) = M
+    patch_action, patch_en, patch_et = B
+    dt, rotation, J, wall_reach = R[2], R[4], R[5], R[6]
+    fate, patch, t_fate, stats = out
+    ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = smp
+    l0, l1, l2, l3 = lam
+    q0, q1, q2, q3 = quat
+    ox0, oy0, oz0 = rx, ry, rz
+    if sch == SCHEME_TRACER:
+        vx, vy, vz = ux, uy, uz
+        dx, dy, dz = vx * dt, vy * dt, vz * dt
+    else:
+        beta = coef[i, C_BETA]
+        gx, gy, gz = ux + fx / beta, uy + fy / beta, uz + fz / beta  # drift velocity w
+        dx, dy, dz, vx, vy, vz, st_rng = ou_step(
+            gx, gy, gz, vx, vy, vz, dt, coef[i, C_E1], coef[i, C_F1], coef[i, C_SRR],
+            coef[i, C_SVR], coef[i, C_SVV], coef[i, C_SOD], sch == SCHEME_OVERDAMPED,
+            coef[i, C_NOISE] != 0.0, st_rng)
+        if rotation:
+            beta_r = coef[i, C_BETA_R]
+            thx, thy, thz, wx, wy, wz, st_rng = ou_step(
+                ox + tx / beta_r, oy + ty / beta_r, oz + tz / beta_r, wx, wy, wz, dt,
+                coef[i, C_RE1], coef[i, C_RF1], coef[i, C_RSRR], coef[i, C_RSVR],
+                coef[i, C_RSVV], coef[i, C_RSOD], sch == SCHEME_OVERDAMPED,
+                coef[i, C_NOISE_R] != 0.0, st_rng)
+            q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
+
+    # ---- move: walk, patch actions at boundary faces
+    x1, y1, z1 = rx + dx, ry + dy, rz + dz
+    crossings = 0
+    done = False
+    e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
+    stayed = min(min(e0, e1), min(e2, e3)) >= -BARY_TOL
+    if stayed:
+        rx, ry, rz = x1, y1, z1
+        l0, l1, l2, l3 = e0, e1, e2, e3
+        done = True
+    for _b in range(0 if done else MAX_BOUNCES):
+        if _b == 0:
+            # the barycentrics of start (l) and end (e) in c are known
+            st, c2, bf, tc, nc = walk_from(geo, neighbours, c, rx, ry, rz, x1, y1, z1,
+                                           l0, l1, l2, l3, e0, e1, e2, e3, MAX_WALK)
+        else:
+            st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1, z1, MAX_WALK)
+        if st != WALK_INSIDE and st != WALK_BOUNDARY:
+            # degenerate walk (cycling around an edge): continue from the tet it reached,
+            # which starts the face sequence elsewhere
+            stats[i, STAT_WALK_RETRY] += 1
+            crossings += nc
+            st, c2, bf, tc, nc = walk(geo, neighbours, c2, rx, ry, rz, x1, y1, z1,
+                                      4 * MAX_WALK)
+        crossings += nc
+        if st == WALK_INSIDE:
+            c = c2
+            rx, ry, rz = x1, y1, z1
+            done = True
+            break
+        if st != WALK_BOUNDARY:
+            stats[i, STAT_REJECTED] += 1   # keep the old position
+            done = True
+            break
+        p = bface_patch[bf]
+        hit, px, py, pz, x1, y1, z1, vx, vy, vz, wx, wy, wz = face_crossing(
+            patch_action[p], patch_en[p], patch_et[p], sch, a, J, rx, ry, rz, x1, y1, z1,
+            tc, bface_normal[bf, 0], bface_normal[bf, 1], bface_normal[bf, 2],
+            vx, vy, vz, wx, wy, wz)
+        if hit == CROSS_ESCAPED:
+            fate[i] = ESCAPED
+            patch[i] = p
+            t_fate[i] = t_now + tc * dt
+            rx, ry, rz = px, py, pz
+            c = c2
+            done = True
+            break
+        if hit == CROSS_DEPOSITED:
+            fate[i] = DEPOSITED
+            patch[i] = p
+            t_fate[i] = t_now + tc * dt
+            cx, cy, cz = rx + tc * (x1 - rx), ry + tc * (y1 - ry), rz + tc * (z1 - rz)
+            st, c, bf, tc, nc = walk(geo, neighbours, c2, cx, cy, cz, px, py, pz, MAX_WALK)
+            rx, ry, rz = px, py, pz
+            done = True
+            break
+        if hit == CROSS_CONTINUE:
+            stats[i, STAT_REBOUNDS] += 1
+            rx, ry, rz = px, py, pz
+            c = c2
+    if not done:
+        stats[i, STAT_REJECTED] += 1
+    stats[i, STAT_CROSSINGS] += crossings
+    if fate[i] != ACTIVE:
+        return c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, \
+            st_rng
+    if not stayed:
+        # walked (or bounced) into another tet: barycentrics there
+        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+
+    # ---- finite size: contact with a wall face near the tet
+    if a > 0.0:
+        gap -= math.sqrt((rx - ox0) ** 2 + (ry - oy0) ** 2 + (rz - oz0) ** 2)
+        if gap <= 0.0:
+            if wall_ptr[c + 1] == wall_ptr[c]:
+                gap = wall_reach - a
+            else:
+                lb = wall_gap_bound(wall_ptr, wall_idx, bface_normal, wall_bounds, c,
+                                    rx, ry, rz)
+                if lb > a:
+                    # no contact; the bound renews the skin without the exact search
+                    gap = min(lb, wall_reach) - a
+                else:
+                    res, p, d, c, rx, ry, rz, vx, vy, vz, wx, wy, wz, nreb = wall_contact(
+                        geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal,
+                        bface_patch, patch_action, patch_en, patch_et, c, rx, ry, rz,
+                        vx, vy, vz, wx, wy, wz, a, J, sch)
+                    stats[i, STAT_REBOUNDS] += nreb
+                    if res == CONTACT_DEPOSITED:
+                        fate[i] = DEPOSITED
+                        patch[i] = p
+                        t_fate[i] = t_now + dt
+                    elif res == CONTACT_REJECTED:
+                        stats[i, STAT_REJECTED] += 1
+                    if nreb > 0:
+                        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+                    gap = -1.0 if d < 0.0 else min(d, wall_reach) - a
+    return c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, st_rng
+
+
+@nb.njit(cache=True, parallel=True)
+def advance_fused(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fate, rng, gap,
+                  a, m, rho_p, scheme, n_steps, t0, order, stats):
+    """Advance every ACTIVE particle by n_steps steps of dt [s] from t0 [s], each
+    particle's steps back to back (no interactions).
+
+    M, F, B, R: the mesh, flow, patch-table and run tuples (``drivers.kernel_inputs``).
+    Arrays (N particles), updated in place: r, v, omega (N, 3) [m, m/s, rad/s], q (N, 4),
+    cell (N,), fate (N,) int8, patch (N,) int32, t_fate (N,) [s], rng (N,) uint64,
+    gap (N,) [m] (the wall skin; -1 to search), stats (N, N_STATS) int64 (added to).
+    Read: a, m, rho_p (N,) [m, kg, kg/m^3], scheme (N,) int8, coef (N, N_COEF)
+    (``step_coefficients``), par the packed term parameters, order (N,) the processing
+    order (particles by tet, so that a thread's particles share cached tets).
+    """
+    geo = M[0]
+    dt = R[2]
+    out = (fate, patch, t_fate, stats)
+    for k in nb.prange(r.shape[0]):
+        i = order[k]
+        if fate[i] != ACTIVE:
+            continue
+        c = cell[i]
+        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
+        q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        ai, mi, rhoi, sch = a[i], m[i], rho_p[i], scheme[i]
+        g = gap[i]
+        st_rng = rng[i]
+        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+        for s in range(n_steps):
+            ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
+                M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+                ai, mi, rhoi, sch)
+            # no interactions: + 0.0 where the lockstep driver adds them, same rounding
+            smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
+                   ty + 0.0, tz + 0.0)
+            (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
+             st_rng) = integrate_and_move(
+                M, B, R, coef, i, smp, c, (l0, l1, l2, l3), rx, ry, rz, vx, vy, vz,
+                wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt, out)
+            if fate[i] != ACTIVE:
+                break
+        rng[i] = st_rng
+        gap[i] = g
+        r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
+        v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+        omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
+        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
+        cell[i] = c
+
+
+@nb.njit(cache=True, parallel=True)
+def _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
+                     sampled):
+    geo = M[0]
+    for k in nb.prange(r.shape[0]):
+        i = order[k]
+        if fate[i] != ACTIVE:
+            continue
+        c = cell[i]
+        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
+        res = sample_and_forces(
+            M, F, R, par, c, l0, l1, l2, l3, r[i, 0], r[i, 1], r[i, 2], v[i, 0], v[i, 1],
+            v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i],
+            scheme[i])
+        for j in range(N_SAMPLE):
+            sampled[i, j] = res[j]
+
+
+@nb.njit(cache=True, parallel=True)
+def _lockstep_move(M, B, R, coef, sampled, interaction, state, t_now, order, out):
+    geo = M[0]
+    r, v, omega, q, cell, rng, gap, a, scheme = state
+    fate = out[0]
+    for k in nb.prange(r.shape[0]):
+        i = order[k]
+        if fate[i] != ACTIVE:
+            continue
+        c = cell[i]
+        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
+        s = sampled[i]
+        f = interaction[i]
+        smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
+               s[9] + f[3], s[10] + f[4], s[11] + f[5])
+        (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
+         st_rng) = integrate_and_move(
+            M, B, R, coef, i, smp, c, (l0, l1, l2, l3), r[i, 0], r[i, 1], r[i, 2],
+            v[i, 0], v[i, 1], v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
+            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now,
+            out)
+        rng[i] = st_rng
+        gap[i] = g
+        r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
+        v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+        omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
+        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
+        cell[i] = c
+
+
+@nb.njit(cache=True)
+def advance_lockstep(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fate, rng,
+                     gap, a, m, rho_p, scheme, n_steps, t0, order, stats, sampled,
+                     interaction):
+    """Advance every ACTIVE particle by n_steps steps of dt [s], all particles one step at
+    a time: phase 1 (sample, local terms) for all, the interactions, phase 2 (update,
+    walk, boundaries) for all.  Arguments as ``advance_fused``, plus the work arrays
+    sampled (N, N_SAMPLE) and interaction (N, 6): the pair and many-body forces and
+    torques [N, N m] of the step, added to the local terms (zero: no interaction part
+    in this build).
+    """
+    dt = R[2]
+    out = (fate, patch, t_fate, stats)
+    state = (r, v, omega, q, cell, rng, gap, a, scheme)
+    for s in range(n_steps):
+        _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
+                         sampled)
+        _lockstep_move(M, B, R, coef, sampled, interaction, state, t0 + s * dt, order, out)
+
+
+@nb.njit(cache=True)
+def order_by_cell(cell: np.ndarray, n_cells: int) -> np.ndarray:
+    """(N,) int64 permutation putting particles in ascending tet order, stable (a counting
+    sort, O(N + C); ``np.argsort(cell, kind="stable")`` without the N log N)."""
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for i in range(cell.shape[0]):
+        start[cell[i] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    out = np.empty(cell.shape[0], dtype=np.int64)
+    for i in range(cell.shape[0]):
+        c = cell[i]
+        out[start[c]] = i
+        start[c] += 1
+    return out
