@@ -153,11 +153,6 @@ def vorticity_half(G: np.ndarray) -> np.ndarray:
                            G[..., 1, 0] - G[..., 0, 1]], axis=-1)
 
 
-def strain_rate(G: np.ndarray) -> np.ndarray:
-    """E_ij = (G_ij + G_ji)/2 (Eq. 17), shape (..., 3, 3) [1/s]."""
-    return 0.5 * (G + np.swapaxes(G, -1, -2))
-
-
 def strain_components(G: np.ndarray) -> np.ndarray:
     """The five independent strain components E_1..E_5 of Eqs. 18-22, shape (..., 5) [1/s]."""
     return np.stack([

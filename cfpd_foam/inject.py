@@ -9,12 +9,17 @@ dropped.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .config import TRACK_PROPERTIES, TrackConfig
 from .mesh import TetMesh, locate, wall_distance
+from .patches import face_inflow
+from .settings_types import ConfigError
 
 
 class InjectionError(Exception):
@@ -73,15 +78,26 @@ def patch_faces_flux(mesh: TetMesh, U_vert: np.ndarray, patch: int
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Faces of a patch and the volume flux into the domain through each [m^3/s].
 
-    With U linear over each triangle, the flux is area * (mean vertex U) . n_in;
-    outflow faces get zero weight.
+    With U linear over each triangle, the flux is area * (mean vertex U) . n_in
+    (``patches.face_inflow``); outflow faces get zero weight.
     """
     faces = np.flatnonzero(mesh.bface_patch == patch)
-    x = mesh.bface_xyz[faces].reshape(-1, 3, 3)
-    area = 0.5 * np.linalg.norm(np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]), axis=1)
-    un = np.einsum("fkj,fj->fk", U_vert[mesh.bfaces[faces]], mesh.bface_normal[faces])
-    flux = area * un.mean(axis=1)
-    return faces, np.maximum(flux, 0.0)
+    return faces, np.maximum(face_inflow(mesh, U_vert, faces), 0.0)
+
+
+def check_injection_patch(cfg: TrackConfig, patch_names: Sequence[str]) -> None:
+    """Raise ConfigError if ``injection.type`` is patch and ``injection.patch`` is not one of
+    the mesh's ``patch_names`` (naming the settings file and the closest patch name)."""
+    if cfg.injection.type != "patch" or cfg.injection.patch in patch_names:
+        return
+    close = difflib.get_close_matches(cfg.injection.patch, list(patch_names), n=1)
+    mean = f" (did you mean '{close[0]}'?)" if close else ""
+    where = cfg.source if cfg.source != "defaults" else f"{cfg.case / TRACK_PROPERTIES} (absent)"
+    raise ConfigError(
+        f"{where}: entry 'injection.patch': expected one of the mesh's patches "
+        f"({', '.join(patch_names)}), got {cfg.injection.patch!r}{mean}. Set "
+        "`injection { patch <name>; }` in constant/trackProperties."
+    )
 
 
 def _sample_on_patch(mesh, U_vert, faces, flux, n, rng):

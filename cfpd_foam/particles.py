@@ -5,11 +5,15 @@ particle's fate is one of ``ACTIVE`` (still in the domain), ``DEPOSITED``
 (touched a wall patch and stuck, ``patch`` names it) or ``ESCAPED`` (its
 centre left through an open patch, ``patch`` names it).  Nothing else: a
 particle is never "lost".
+
+What a particle does on a boundary patch is one of the patch actions ``DEPOSIT``,
+``REBOUND``, ``ESCAPE`` or ``REFLECT`` (one int8 per patch; ``patches`` decides which).
+These codes, the fate codes and ``SOLID_SPHERE_J`` are defined here only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,6 +21,14 @@ ACTIVE = 0
 DEPOSITED = 1
 ESCAPED = 2
 FATE_NAMES = {ACTIVE: "active", DEPOSITED: "deposited", ESCAPED: "escaped"}
+
+# Patch actions (``patches.patch_interactions``; the values of the patches.<patch>.type entry):
+DEPOSIT = 0  # the particle sticks (fate DEPOSITED) when its surface touches the patch
+REBOUND = 1  # it rebounds by the wall collision rule (restitution e normal, et tangential)
+ESCAPE = 2   # its centre leaves the domain through the patch (fate ESCAPED)
+REFLECT = 3  # its centre is mirrored back into the domain (an inlet: the inflow carries it in)
+PATCH_ACTIONS = {"deposit": DEPOSIT, "rebound": REBOUND, "escape": ESCAPE, "reflect": REFLECT}
+PATCH_ACTION_NAMES = {v: k for k, v in PATCH_ACTIONS.items()}
 
 # J~ = I / (m a^2) of a homogeneous solid sphere
 SOLID_SPHERE_J = 0.4
@@ -64,10 +76,6 @@ class ParticleSet:
     def n(self) -> int:
         """Number of particles."""
         return int(self.r.shape[0])
-
-    def subset(self, mask: np.ndarray) -> ParticleSet:
-        """A new ParticleSet with the particles where ``mask`` (N,) bool is true (copies)."""
-        return ParticleSet(**{f.name: getattr(self, f.name)[mask].copy() for f in fields(self)})
 
 
 def make_particles(

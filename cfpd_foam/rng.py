@@ -19,20 +19,16 @@ state per particle (``ParticleSet.rng``).
 
 Normal variates: 256-layer ziggurat (G. Marsaglia, W. W. Tsang, "The ziggurat
 method for generating random variables", J. Stat. Softw. 5(8), 2000), ~4 ns
-each; Box-Muller is kept as a reference (``normal_pair_box_muller``, ~14 ns
-per variate).  The ziggurat tables are computed at import from libm
+each (Box-Muller: ~14 ns).  The ziggurat tables are computed at import from libm
 exp/log/erfc: streams are bit-identical on one machine (the DESIGN's promise),
 not necessarily across libm versions.
 
-Two forms of every draw (numba ``@njit``, no allocation):
-    array form   next_uniform(state, i), standard_normal(state, i),
-                 normal_pair(state, i) -- advance ``state[i]`` in place;
-    scalar form  uniform_s(s) -> (u, s'), normal_s(s) -> (z, s'),
-                 normal_pair_s(s) -> (z1, z2, s') -- pure, for hot loops.
-The scalar form is what the integrator uses: a non-inlined numba call that
-takes an array costs ~10 ns of reference counting, a scalar state costs
-nothing.  Load ``s = state[i]`` once per particle, thread it through the time
-loop, store it back at the end.  Both forms give the same numbers.
+The draws take and return the scalar state (numba ``@njit``, no allocation):
+``uniform_s(s) -> (u, s')``, ``normal_s(s) -> (z, s')``,
+``normal_pair_s(s) -> (z1, z2, s')``.  A non-inlined numba call that takes an
+array costs ~10 ns of reference counting, a scalar state costs nothing.  Load
+``s = state[i]`` once per particle, thread it through the time loop, store it
+back at the end.
 """
 
 from __future__ import annotations
@@ -47,12 +43,6 @@ __all__ = [
     "uniform_s",
     "normal_s",
     "normal_pair_s",
-    "next_uniform",
-    "standard_normal",
-    "normal_pair",
-    "normal_pair_box_muller",
-    "uniforms",
-    "normals",
 ]
 
 _GAMMA = np.uint64(0x9E3779B97F4A7C15)
@@ -68,7 +58,6 @@ _ONE = np.uint64(1)
 # distinct odd constant so that seed and id enter the hash differently
 _SEED_KEY = np.uint64(0xD1B54A32D192ED03)
 _TWO_M53 = 2.0**-53
-_TWO_PI = 2.0 * math.pi
 
 
 # ----------------------------------------------------------------------------------------------
@@ -230,72 +219,3 @@ def normal_pair_s(s: np.uint64) -> tuple:
     z1, w = normal_s(s)
     z2, w = normal_s(w)
     return z1, z2, w
-
-
-# ----------------------------------------------------------------------------------------------
-# array-state draws (convenience; same numbers)
-# ----------------------------------------------------------------------------------------------
-
-
-@numba.njit(cache=True, fastmath=False, inline="always")
-def next_uniform(state: np.ndarray, i: int) -> float:
-    """Next uniform variate in (0, 1) of stream ``i``; advances ``state[i]`` (uint64 (N,))."""
-    u, state[i] = uniform_s(state[i])
-    return u
-
-
-@numba.njit(cache=True, fastmath=False, inline="always")
-def standard_normal(state: np.ndarray, i: int) -> float:
-    """One standard normal variate (ziggurat) of stream ``i``; advances ``state[i]``."""
-    z, state[i] = normal_s(state[i])
-    return z
-
-
-@numba.njit(cache=True, fastmath=False, inline="always")
-def normal_pair(state: np.ndarray, i: int) -> tuple:
-    """Two independent standard normal variates of stream ``i``; advances ``state[i]``.
-
-    Two ziggurat draws (``normal_pair_s``): ~9 ns for the pair, 3x faster than
-    Box-Muller (``normal_pair_box_muller``, kept as the reference).
-    """
-    z1, z2, state[i] = normal_pair_s(state[i])
-    return z1, z2
-
-
-@numba.njit(cache=True, fastmath=False)
-def normal_pair_box_muller(state: np.ndarray, i: int) -> tuple:
-    """Two independent standard normals of stream ``i`` by Box-Muller (reference).
-
-    Box & Muller, Ann. Math. Stat. 29:610 (1958).  Consumes exactly two
-    uniforms; |z| <= sqrt(2 * 54 ln 2) = 8.65 since u >= 2^-54.
-    """
-    u1 = next_uniform(state, i)
-    u2 = next_uniform(state, i)
-    rad = math.sqrt(-2.0 * math.log(u1))
-    ang = _TWO_PI * u2
-    return rad * math.cos(ang), rad * math.sin(ang)
-
-
-@numba.njit(cache=True, fastmath=False)
-def uniforms(state: np.ndarray, i: int, n: int) -> np.ndarray:
-    """(n,) float64 uniforms in (0, 1) of stream ``i`` (set-up/tests; allocates)."""
-    out = np.empty(n)
-    s = state[i]
-    for k in range(n):
-        out[k], s = uniform_s(s)
-    state[i] = s
-    return out
-
-
-@numba.njit(cache=True, fastmath=False)
-def normals(state: np.ndarray, i: int, n: int) -> np.ndarray:
-    """(n,) float64 standard normals of stream ``i`` (set-up/tests; allocates).
-
-    The same numbers as n successive ``standard_normal(state, i)`` calls.
-    """
-    out = np.empty(n)
-    s = state[i]
-    for k in range(n):
-        out[k], s = normal_s(s)
-    state[i] = s
-    return out

@@ -15,15 +15,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config as cfgmod
+from .distributions import sample_property
 from .engine import advance_particles, empty_stats
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
 from .forces import gravity_buoyancy
 from .hydro import relaxation_time
-from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
+from .inject import (
+    InjectionResult,
+    check_injection_patch,
+    inject_box,
+    inject_patch,
+    inject_positions,
+    read_positions,
+)
 from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, ParticleSet, make_particles
+from .patches import contact_mask, patch_fluxes, patch_interactions
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +66,7 @@ class Job:
 def _radius_sampler(cfg: cfgmod.TrackConfig, rng: np.random.Generator):
     if cfg.model == "tracer":
         return lambda k: np.zeros(k)
-    return lambda k: 0.5 * cfgmod.sample_property(cfg.particle.diameter, k, rng)
+    return lambda k: 0.5 * sample_property(cfg.particle.diameter, k, rng)
 
 
 def _wall_lists(case: LoadedCase, wall_mask: np.ndarray, reach: float
@@ -80,21 +89,23 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         case: the loaded case (``foam.load_case``).
     """
     mesh = case.mesh
+    check_injection_patch(cfg, mesh.patch_names)
     flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
-    kind, en, et = cfgmod.patch_interactions(cfg, mesh.patch_names, mesh.patch_types)
+    kind, en, et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
+                                      patch_fluxes(mesh, case.U_vert))
     rng = np.random.default_rng(cfg.seed)
     # radius bound for the wall lists: sample the diameter distribution generously
     if cfg.model == "tracer":
         a_max = 0.0
     else:
-        probe = cfgmod.sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
+        probe = sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
         d = cfg.particle.diameter
         if getattr(d, "distribution", "fixed") == "fixed":
             dmax = probe.max()
         else:
             dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
-    wall_mask = kind != cfgmod.ESCAPE
+    wall_mask = contact_mask(kind)
     # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
@@ -117,7 +128,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         a_max = float(a.max())
         wall_reach = a_max + 0.25 * h_mean
         wall_ptr, wall_idx = _wall_lists(case, wall_mask, wall_reach)
-    rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
+    rho_p = sample_property(cfg.particle.density, len(a), rng)
     particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
     # ids follow the request order (file line number), so they are stable
     particles.id[:] = res.index

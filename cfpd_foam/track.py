@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as cfgmod
+from .engine import STAT_CROSSINGS, STAT_REBOUNDS, STAT_REJECTED, STAT_WALK_RETRY
 from .foam import FoamCaseError, load_case
 from .inject import InjectionError
 
@@ -162,8 +163,10 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         "end_time_s": t_end, "n_tets": loaded.mesh.n_tets,
         "patches": dict(zip(loaded.mesh.patch_names, loaded.mesh.patch_types, strict=True)),
         "injection": inj, "particles": job.diagnostics,
-        "engine": {"face_crossings": int(stats[0]), "wall_rebounds": int(stats[1]),
-                   "walk_retries": int(stats[2]), "rejected_steps": int(stats[3])},
+        "engine": {"face_crossings": int(stats[STAT_CROSSINGS]),
+                   "wall_rebounds": int(stats[STAT_REBOUNDS]),
+                   "walk_retries": int(stats[STAT_WALK_RETRY]),
+                   "rejected_steps": int(stats[STAT_REJECTED])},
         "timings": timings, "settings": cfgmod.config_as_dict(cfg),
     }
     summary = summarize(p, loaded.mesh.patch_names, extra)

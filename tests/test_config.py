@@ -1,14 +1,11 @@
-"""Tests of cfpd_foam.config: defaults, overrides, error messages, distributions, patches."""
+"""Tests of cfpd_foam.config: defaults, overrides, error messages, the patches rules."""
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
-import numpy as np
 import pytest
-from scipy.special import ndtr
 
 from cfpd_foam import config as C
 from cfpd_foam.config import ConfigError, Distribution, load_config
@@ -307,41 +304,6 @@ def test_missing_case(tmp_path):
 # --------------------------------------------------------------------------- fluid, gravity
 
 
-@pytest.mark.parametrize("body, rho, nu", [
-    ("nu [0 2 -1 0 0 0 0] 1e-06;", 1000.0, 1e-6),
-    ("nu 1.5e-05;", 1000.0, 1.5e-5),
-    ("nu nu [0 2 -1 0 0 0 0] 1e-06;", 1000.0, 1e-6),
-    ("nu 1e-06;\nrho [1 -3 0 0 0 0 0] 998;", 998.0, 1e-6),
-    ("rhoInf 1.2;\nnu 1.5e-05;", 1.2, 1.5e-5),
-])
-def test_read_transport(tmp_path, body, rho, nu):
-    write(tmp_path, "constant/transportProperties", "transportModel Newtonian;\n" + body)
-    r, mu, src = C.read_transport(tmp_path)
-    assert r == rho and mu == pytest.approx(rho * nu)
-    assert "transportProperties" in src
-    if "rho" not in body:
-        assert "assumed 1000" in src
-
-
-def test_read_transport_physical_properties(tmp_path):
-    write(tmp_path, "constant/physicalProperties", "viscosityModel constant;\nnu 2e-6;\n")
-    assert C.read_transport(tmp_path)[:2] == (1000.0, pytest.approx(2e-3))
-
-
-@pytest.mark.parametrize("body, words", [
-    ("transportModel Newtonian;\n", "entry 'nu'"),
-    ("nu -1e-6;\n", "positive number"),
-    ("nu [1 -1 -1 0 0 0 0] 1e-3;\n", "dimensions"),
-    ("transportModel CrossPowerLaw;\nnu 1e-6;\n", "Newtonian"),
-    ("nu 1e-6;\nrho -3;\n", "entry 'rho'"),
-])
-def test_read_transport_errors(tmp_path, body, words):
-    p = write(tmp_path, "constant/transportProperties", body)
-    with pytest.raises(ConfigError) as e:
-        C.read_transport(tmp_path)
-    assert str(p) in str(e.value) and words in str(e.value)
-
-
 def test_fluid_sources(tmp_path):
     case = tmp_path
     msg = error(case)  # no transportProperties, no fluid entries
@@ -370,123 +332,64 @@ def test_gravity_sources(case):
 # --------------------------------------------------------------------------- patches
 
 
-NAMES = ["inlet", "outlet", "wall", "sideA", "sideB", "sym"]
-TYPES = ["patch", "patch", "wall", "wall", "wall", "symmetryPlane"]
-
-
-def test_patch_interaction_defaults(case):
-    kind, e_n, e_t = C.patch_interactions(load_config(case), NAMES, TYPES)
-    assert kind.dtype == np.int8
-    assert kind.tolist() == [C.ESCAPE, C.ESCAPE, C.DEPOSIT, C.DEPOSIT, C.DEPOSIT, C.REBOUND]
-    assert e_n.tolist() == [1.0] * 6 and e_t.tolist() == [1.0] * 6
-
-
-def test_patch_interaction_rules(case):
+def test_patch_rules_are_read_in_order(case):
     track(case, """patches
 {
     "side.*"  { type rebound; e 0.5; et 0.2; }
-    sideB     { type escape; }                 // an exact name beats a regex
-    "sideA|x" { type rebound; e 0.1; }         // a later regex beats an earlier one
-    inlet     { type rebound; }
+    inlet     { type reflect; }
+    outlet    { type escape; e 0.3; }
 }
 """)
-    kind, e_n, e_t = C.patch_interactions(load_config(case), NAMES, TYPES)
-    assert kind.tolist() == [C.REBOUND, C.ESCAPE, C.DEPOSIT, C.REBOUND, C.ESCAPE, C.REBOUND]
-    assert e_n[3] == 0.1 and e_t[3] == 1.0
+    rules = load_config(case).patches
+    assert [(r.pattern, r.regex) for r in rules] == [("side.*", True), ("inlet", False),
+                                                     ("outlet", False)]
+    assert rules[0].interaction == C.PatchInteraction("rebound", 0.5, 0.2)
+    assert rules[1].interaction == C.PatchInteraction("reflect")
+    assert rules[2].interaction == C.PatchInteraction("escape", 0.3, 1.0)
+    assert all(str(case / C.TRACK_PROPERTIES) == r.where for r in rules)
 
 
-def test_patch_interaction_unknown_patch(case):
-    track(case, "patches { walls { type rebound; } }\n")
-    cfg = load_config(case)  # the mesh is not known yet: no error here
-    with pytest.raises(ConfigError) as e:
-        C.patch_interactions(cfg, NAMES, TYPES)
-    msg = str(e.value)
-    assert str(case / C.TRACK_PROPERTIES) in msg and "'patches.walls'" in msg
-    assert "did you mean 'wall'" in msg and "inlet (patch)" in msg
-    track(case, 'patches { "top.*" { type rebound; } }\n')
-    with pytest.raises(ConfigError, match='patches."top.\\*"'):
-        C.patch_interactions(load_config(case), NAMES, TYPES)
+def test_patch_type_choices_are_the_patch_actions(case):
+    from cfpd_foam.particles import PATCH_ACTIONS
+
+    msg = error(case, "patches { wall { type stick; } }\n")
+    assert "one of " + " | ".join(PATCH_ACTIONS) in msg and "reflect" in msg
+    assert "reflect" in error(case, "patches { wall { e 0.5; } }\n")
+    assert "escape | reflect" in C.format_schema()
 
 
-def test_check_injection_patch(case):
-    cfg = load_config(case, {"injection.patch": "inlte"})
-    C.check_injection_patch(load_config(case), NAMES)
-    with pytest.raises(ConfigError) as e:
-        C.check_injection_patch(cfg, NAMES)
-    assert "'injection.patch'" in str(e.value) and "did you mean 'inlet'" in str(e.value)
+# --------------------------------------------------------------------------- schema layout
 
 
-# --------------------------------------------------------------------------- distributions
+def test_sections_come_from_the_schema():
+    assert C._SECTIONS == ("injection", "particle", "fluid", "output")
+    assert C._under("injection") == [e.key for e in C.SCHEMA if e.key.startswith("injection.")]
 
-N = 200_000
 
+def test_nested_sections_are_read(case, monkeypatch):
+    """An entry two levels down (as physics parts will declare, forces.<term>.<param>) is
+    read, and a wrong or unknown one is reported by its dotted key."""
+    from cfpd_foam.settings_types import number
 
-def test_sample_fixed_and_number():
-    rng = np.random.default_rng(0)
-    assert np.all(C.sample_property(1e-6, 5, rng) == 1e-6)
-    assert np.all(C.sample_property(Distribution("fixed", value=2.0), 3, rng) == 2.0)
+    entry = C._e("forces.lift.coeff", "1", "", "test entry", number(0.0))
+    entries = {**C._ENTRIES, entry.key: entry}
+    monkeypatch.setattr(C, "_ENTRIES", entries)
+    monkeypatch.setattr(C, "_SECTIONS", (*C._SECTIONS, "forces"))
+    track(case, "forces { lift { coeff 2; } }\n")
+    load_config(case)  # read and validated (TrackConfig has no field for it yet)
+    msg = error(case, "forces { lift { coeff -2; } }\n")
+    assert "entry 'forces.lift.coeff'" in msg and "positive" in msg
+    msg = error(case, "forces { lift { coef 2; } }\n")
+    assert "unknown entry 'forces.lift.coef'" in msg and "did you mean 'coeff'" in msg
+    msg = error(case, "forces { drag { coeff 2; } }\n")
+    assert "unknown entry 'forces.drag'" in msg and "forces.lift" in msg
+    msg = error(case, "forces { lift 2; }\n")
+    assert "entry 'forces.lift'" in msg and "sub-dictionary" in msg
 
 
 def test_fixed_distribution_dict(case):
     cfg = load_config(case, {"particle.density": "{ distribution fixed; value 2500; }"})
     assert cfg.particle.density == Distribution("fixed", value=2500.0)
-
-
-def test_sample_lognormal_moments():
-    med, s = 1e-6, 0.3
-    x = C.sample_property(Distribution("logNormal", median=med, sigma=s), N,
-                          np.random.default_rng(1))
-    # median of ln x: standard error sigma * sqrt(pi / 2N)
-    se_med = s * math.sqrt(math.pi / (2 * N))
-    assert abs(np.log(np.median(x)) - math.log(med)) < 5 * se_med
-    # mean med * exp(s^2/2); standard error sd / sqrt(N), sd = mean sqrt(exp(s^2) - 1)
-    mean = med * math.exp(s * s / 2)
-    se_mean = mean * math.sqrt(math.exp(s * s) - 1) / math.sqrt(N)
-    assert abs(x.mean() - mean) < 5 * se_mean
-    # sigma of ln x: standard error s / sqrt(2N)
-    assert abs(np.log(x).std() - s) < 5 * s / math.sqrt(2 * N)
-
-
-def test_sample_uniform_moments():
-    lo, hi = 1e-6, 3e-6
-    x = C.sample_property(Distribution("uniform", min=lo, max=hi), N, np.random.default_rng(2))
-    assert x.min() >= lo and x.max() <= hi
-    assert abs(x.mean() - (lo + hi) / 2) < 5 * (hi - lo) / math.sqrt(12 * N)
-
-
-def test_sample_normal_moments():
-    mu, sd = 1000.0, 10.0
-    x = C.sample_property(Distribution("normal", mean=mu, std=sd), N, np.random.default_rng(3))
-    assert abs(x.mean() - mu) < 5 * sd / math.sqrt(N)
-    assert abs(x.std() - sd) < 5 * sd / math.sqrt(2 * N)
-
-
-def test_sample_truncated_normal_mean():
-    mu, sd, lo, hi = 1e-6, 5e-7, 8e-7, 2e-6
-    x = C.sample_property(Distribution("normal", mean=mu, std=sd, min=lo, max=hi), N,
-                          np.random.default_rng(4))
-    assert x.min() >= lo and x.max() <= hi
-    a, b = (lo - mu) / sd, (hi - mu) / sd
-    phi = lambda z: math.exp(-z * z / 2) / math.sqrt(2 * math.pi)  # noqa: E731
-    mean = mu + sd * (phi(a) - phi(b)) / (ndtr(b) - ndtr(a))
-    assert abs(x.mean() - mean) < 5 * sd / math.sqrt(N)  # truncated std < sd
-
-
-def test_sample_truncated_lognormal_bounds_and_reproducible():
-    d = Distribution("logNormal", median=1e-6, sigma=1.0, min=5e-7, max=2e-6)
-    x = C.sample_property(d, 10_000, np.random.default_rng(5))
-    assert x.min() >= 5e-7 and x.max() <= 2e-6
-    # symmetric truncation in ln x keeps the median
-    assert abs(np.log(np.median(x)) - math.log(1e-6)) < 5 * math.sqrt(math.pi / 2e4)
-    y = C.sample_property(d, 10_000, np.random.default_rng(5))
-    assert np.array_equal(x, y)
-
-
-def test_sample_from_config(case):
-    cfg = load_config(case, {"particle.diameter": "{ distribution uniform; min 1e-6; "
-                                                  "max 2e-6; }"})
-    d = C.sample_property(cfg.particle.diameter, 100, np.random.default_rng(0))
-    assert d.shape == (100,) and np.all((d >= 1e-6) & (d <= 2e-6))
 
 
 def test_main_prints(capsys):

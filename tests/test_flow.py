@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cfpd_foam.flow import sample, strain_components, strain_rate, vorticity_half
+from cfpd_foam.flow import sample, strain_components, vorticity_half
 from cfpd_foam.mesh import locate
 
 R = 0.5e-3
@@ -27,7 +27,7 @@ def test_omega_and_strain_of_an_analytic_gradient():
     W = 0.5 * (G - np.swapaxes(G, 1, 2))
     r = rng.normal(size=(5, 3))
     np.testing.assert_allclose(np.cross(om, r), np.einsum("nij,nj->ni", W, r), atol=1e-12)
-    E = strain_rate(G)
+    E = 0.5 * (G + np.swapaxes(G, 1, 2))     # E_ij (Eq. 17)
     np.testing.assert_allclose(E, np.swapaxes(E, 1, 2))
     e5 = strain_components(G)
     np.testing.assert_allclose(e5[:, 0], E[:, 0, 0] - E[:, 2, 2])

@@ -13,19 +13,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from cfpd_foam.rng import (
-    _ZIG_R,
-    next_uniform,
-    normal_pair,
-    normal_pair_box_muller,
-    normal_pair_s,
-    normal_s,
-    normals,
-    seed_streams,
-    standard_normal,
-    uniform_s,
-    uniforms,
-)
+from cfpd_foam.rng import _ZIG_R, normal_pair_s, normal_s, seed_streams, uniform_s
 
 M64 = 2**64
 GAMMA = 0x9E3779B97F4A7C15
@@ -45,10 +33,13 @@ def splitmix64_reference(x: int, n: int) -> list[int]:
 
 @numba.njit(cache=True)
 def _normals_parallel(states, n_per):
+    """n_per normals of each stream (advances ``states``), as the kernels draw them."""
     out = np.empty((states.size, n_per))
     for i in numba.prange(states.size):
+        s = states[i]
         for k in range(n_per):
-            out[i, k] = standard_normal(states, i)
+            out[i, k], s = normal_s(s)
+        states[i] = s
     return out
 
 
@@ -56,27 +47,31 @@ def _normals_parallel(states, n_per):
 def _normals_parallel_p(states, n_per):
     out = np.empty((states.size, n_per))
     for i in numba.prange(states.size):
+        s = states[i]
         for k in range(n_per):
-            out[i, k] = standard_normal(states, i)
+            out[i, k], s = normal_s(s)
+        states[i] = s
     return out
 
 
 @numba.njit(cache=True)
-def _mixed_forms(s0, n):
-    """The same stream drawn through the scalar and the array forms."""
-    st = np.empty(1, dtype=np.uint64)
-    st[0] = s0
-    a = np.empty(4 * n)
-    b = np.empty(4 * n)
-    s = s0
+def _uniform_stream(s0, n):
+    """(n uniforms from state s0, the state after them)."""
+    out = np.empty(n)
+    s = np.uint64(s0)
     for k in range(n):
-        a[4 * k], s = uniform_s(s)
-        a[4 * k + 1], s = normal_s(s)
-        a[4 * k + 2], a[4 * k + 3], s = normal_pair_s(s)
-        b[4 * k] = next_uniform(st, 0)
-        b[4 * k + 1] = standard_normal(st, 0)
-        b[4 * k + 2], b[4 * k + 3] = normal_pair(st, 0)
-    return a, b, s, st[0]
+        out[k], s = uniform_s(s)
+    return out, s
+
+
+@numba.njit(cache=True)
+def _pair_stream(s0, n):
+    """(n, 2) normal pairs from state s0."""
+    out = np.empty((n, 2))
+    s = np.uint64(s0)
+    for k in range(n):
+        out[k, 0], out[k, 1], s = normal_pair_s(s)
+    return out
 
 
 def test_splitmix64_matches_reference():
@@ -89,17 +84,16 @@ def test_splitmix64_matches_reference():
         16408922859458223821,
     ]
     assert splitmix64_reference(1234567, 5) == known
-    st = np.array([1234567], dtype=np.uint64)
-    u = uniforms(st, 0, 5)
+    u, s = _uniform_stream(np.uint64(1234567), 5)
     expect = [((z >> 11) + 0.5) * 2.0**-53 for z in known]
     assert u.tolist() == expect
-    assert int(st[0]) == (1234567 + 5 * GAMMA) % M64
+    assert int(s) == (1234567 + 5 * GAMMA) % M64
 
 
 def test_uniforms_open_interval_and_moments():
     st = seed_streams(7, np.arange(1))
     n = 1_000_000
-    u = uniforms(st, 0, n)
+    u, _ = _uniform_stream(st[0], n)
     assert u.min() > 0.0 and u.max() < 1.0
     # mean: std 1/sqrt(12 n) = 2.9e-4; 5 sigma
     assert abs(u.mean() - 0.5) < 5.0 / math.sqrt(12.0 * n)
@@ -179,13 +173,13 @@ def test_normal_distribution_shape():
     sigma, and by a chi-square of the tail in 10 equiprobable bins.
     """
     st = seed_streams(99, np.arange(1))
-    z = normals(st, 0, 1_000_000)
+    z, s = _normal_stream(st[0], 1_000_000)
     edges = stats.norm.ppf(np.linspace(0.0, 1.0, 101))
     h, _ = np.histogram(z, bins=edges)
     chi2 = np.sum((h - z.size / 100) ** 2 / (z.size / 100))
     assert stats.chi2.sf(chi2, 99) > 1e-6
 
-    z = normals(st, 0, 10_000_000)
+    z, _ = _normal_stream(s, 10_000_000)
     t = np.abs(z[np.abs(z) > _ZIG_R])
     p = 2.0 * stats.norm.sf(_ZIG_R)
     expect = p * z.size
@@ -197,21 +191,9 @@ def test_normal_distribution_shape():
     assert np.all(np.isfinite(z))
 
 
-def test_box_muller_reference():
-    """Box-Muller pair: moments of 2e5 variates at 5 sigma, and pair independence."""
-    st = seed_streams(5, np.arange(1))
-    pairs = np.array([normal_pair_box_muller(st, 0) for _ in range(100_000)])
-    z = pairs.ravel()
-    n = z.size
-    assert abs(z.mean()) < 5.0 / math.sqrt(n)
-    assert abs(z.var() - 1.0) < 5.0 * math.sqrt(2.0 / n)
-    # correlation of the two members: std 1/sqrt(1e5) = 3.2e-3
-    assert abs(np.corrcoef(pairs[:, 0], pairs[:, 1])[0, 1]) < 5.0 / math.sqrt(pairs.shape[0])
-
-
 def test_normal_pair_members_independent():
     st = seed_streams(6, np.arange(1))
-    pairs = np.array([normal_pair(st, 0) for _ in range(100_000)])
+    pairs = _pair_stream(st[0], 100_000)
     # correlation std 1/sqrt(1e5) = 3.2e-3; 5 sigma
     assert abs(np.corrcoef(pairs[:, 0], pairs[:, 1])[0, 1]) < 5.0 / math.sqrt(pairs.shape[0])
 
@@ -259,28 +241,22 @@ def test_bit_reproducible_and_thread_independent():
     assert np.array_equal(sub, base[10:20])
 
 
-def test_scalar_and_array_forms_agree():
-    s0 = seed_streams(8, np.arange(1))[0]
-    a, b, s_end, st_end = _mixed_forms(s0, 5000)
-    assert np.array_equal(a, b)
-    assert s_end == st_end
-
-
 @numba.njit(cache=True)
 def _normal_stream(s0, n):
+    """(n normals from state s0, the state after them)."""
     out = np.empty(n)
     s = np.uint64(s0)
     for i in range(n):
         z, s = normal_s(s)
         out[i] = z
-    return out
+    return out, s
 
 
 def test_normal_stream_golden_values():
     """The scalar ziggurat stream from state 12345 is pinned (2e6 draws, 503 of them in the
     tail): values recorded before the slow path was split off ``normal_s``, so any change
     of the stream (and of every seeded Brownian path) shows here."""
-    z = _normal_stream(12345, 2_000_000)
+    z, _ = _normal_stream(12345, 2_000_000)
     assert z[:4].tolist() == [-0.17574913260643563, 0.13814878291656976, 0.29200969411943484,
                               0.17951101927779026]
     assert int(np.sum(np.abs(z) > _ZIG_R)) == 503
