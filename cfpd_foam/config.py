@@ -116,7 +116,8 @@ class FluidConfig:
 @dataclass(frozen=True)
 class PatchInteraction:
     """What a particle does on a patch: ``deposit``, ``rebound`` (restitution ``e`` normal,
-    ``et`` tangential) or ``escape``."""
+    ``et`` tangential), ``escape`` or ``reflect`` (its centre is mirrored back into the
+    domain); one of ``particles.PATCH_ACTIONS``.  ``patches`` resolves the rules."""
 
     type: str
     e: float = 1.0

@@ -31,7 +31,7 @@ from .inject import (
 )
 from .integrate import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
-from .particles import ACTIVE, ParticleSet, make_particles
+from .particles import ACTIVE, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
 
 log = logging.getLogger(__name__)
@@ -267,4 +267,5 @@ def _advance(job: Job, n_steps: int, t0: float) -> None:
                       patch_kind=job.patch_kind, patch_en=job.patch_en, patch_et=job.patch_et,
                       wall_ptr=job.wall_ptr, wall_idx=job.wall_idx, wall_reach=job.wall_reach,
                       wall_bounds=job.wall_bounds, faxen=cfg.faxen, rotation=cfg.rotation,
-                      brownian_torque=cfg.brownian_torque, stats=job.stats)
+                      brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
+                      stats=job.stats)

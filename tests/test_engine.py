@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from cfpd_foam.engine import INTERACT_DEPOSIT, INTERACT_REBOUND, advance_particles, order_by_cell
+from cfpd_foam.engine import STAT_REBOUNDS, advance_particles, order_by_cell
 from cfpd_foam.flow import build_flow
 from cfpd_foam.integrate import SCHEME_EXACT, SCHEME_OVERDAMPED, quat_rotate_vector
 from cfpd_foam.mesh import locate, wall_candidates, wall_distance
 from cfpd_foam.meshgen import box_mesh
-from cfpd_foam.particles import ACTIVE, DEPOSITED, make_particles
+from cfpd_foam.particles import ACTIVE, DEPOSIT, DEPOSITED, REBOUND, make_particles
 
 KB = 1.380649e-23
 T = 300.0
@@ -222,13 +222,13 @@ def test_wall_rebound_keeps_particles_inside_and_off_the_wall():
     rng = np.random.default_rng(9)
     r = a + (20e-6 - 2 * a) * rng.random((n, 3))
     p = make_particles(r, a, RHO, locate(mesh, r), seed=9)
-    kind = np.full(6, INTERACT_REBOUND, np.int8)
+    kind = np.full(6, REBOUND, np.int8)
     ptr, idx = wall_candidates(mesh, np.ones(6, bool), a)
     stats = advance_particles(mesh, flow, p, dt=1e-3, n_steps=300, kT=KT * 1e4,
                               scheme=np.full(n, SCHEME_OVERDAMPED, np.int8), patch_kind=kind,
                               wall_ptr=ptr, wall_idx=idx)
     assert np.all(p.fate == ACTIVE)
-    assert stats[:, 1].sum() > 1000          # the walls were hit often
+    assert stats[:, STAT_REBOUNDS].sum() > 1000          # the walls were hit often
     assert np.all(locate(mesh, p.r) >= 0)
     exact = np.minimum(p.r, 20e-6 - p.r).min(axis=1)
     assert np.all(exact >= a * (1 - 1e-9))
@@ -247,7 +247,7 @@ def test_elastic_wall_rebound_reverses_normal_velocity():
         r = np.array([[0.5e-3, 0.5e-3, 0.1e-3]])
         p = make_particles(r, 20e-6, 1e6, locate(mesh, r))     # tau ~ 0.09 s
         p.v[:] = [0.0, 0.0, -1.0]
-        kind = np.full(6, INTERACT_REBOUND, np.int8)
+        kind = np.full(6, REBOUND, np.int8)
         en_arr = np.full(6, en)
         advance_particles(mesh, flow, p, dt=1e-6, n_steps=200, patch_kind=kind, patch_en=en_arr)
         tau = p.m[0] / (6 * math.pi * MU * 20e-6)
@@ -263,7 +263,7 @@ def test_interception_deposits_on_contact():
     r = np.array([[100e-6, 100e-6, 30e-6]])
     p = make_particles(r, a, 2500.0, locate(mesh, r))
     f = (p.m * (1 - 1000.0 / 2500.0))[:, None] * np.array([0.0, 0.0, -9.81])
-    kind = np.full(6, INTERACT_DEPOSIT, np.int8)
+    kind = np.full(6, DEPOSIT, np.int8)
     advance_particles(mesh, flow, p, dt=1e-3, n_steps=2000, force=f, patch_kind=kind,
                       scheme=np.full(1, SCHEME_OVERDAMPED, np.int8))
     vs = 2 * 1500.0 * 9.81 * a**2 / (9 * MU)

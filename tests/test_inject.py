@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cfpd_foam.config import TRACK_PROPERTIES, ConfigError, load_config
 from cfpd_foam.inject import (
     InjectionError,
+    check_injection_patch,
     inject_box,
     inject_patch,
     inject_positions,
@@ -90,3 +92,35 @@ def test_file_positions_rejected_are_reported(tmp_path):
     bad.write_text("1,2\n3,4\n")
     with pytest.raises(InjectionError, match="expected N rows of 3"):
         read_positions(bad)
+
+
+def test_check_injection_patch(tmp_path):
+    (tmp_path / "constant").mkdir()
+    (tmp_path / "constant" / "transportProperties").write_text("nu 1e-6;\n")
+    names = ["inlet", "outlet", "wall"]
+    check_injection_patch(load_config(tmp_path), names)
+    check_injection_patch(load_config(tmp_path, {"injection.type": "box",
+                                                 "injection.min": "(0 0 0)",
+                                                 "injection.max": "(1 1 1)",
+                                                 "injection.patch": "inlte"}), names)
+    with pytest.raises(ConfigError) as e:
+        check_injection_patch(load_config(tmp_path, {"injection.patch": "inlte"}), names)
+    msg = str(e.value)
+    assert msg.startswith(f"{tmp_path / TRACK_PROPERTIES} (absent): entry 'injection.patch'")
+    assert "(inlet, outlet, wall), got 'inlte' (did you mean 'inlet'?)" in msg
+    assert "`injection { patch <name>; }`" in msg
+
+
+@pytest.mark.slow
+def test_wrong_injection_patch_is_a_settings_error(pipe_case, pipe_loaded):
+    """``prepare`` checks the injection patch first: a misspelt name gets the message of
+    ``check_injection_patch`` (settings file, entry, the mesh's patches, the closest one),
+    not the InjectionError of ``inject_patch``."""
+    from cfpd_foam.simulate import prepare
+
+    cfg = load_config(pipe_case, {"injection.patch": "inlte"})
+    with pytest.raises(ConfigError) as e:
+        prepare(cfg, pipe_loaded)
+    msg = str(e.value)
+    assert msg.startswith(f"{pipe_case / TRACK_PROPERTIES}: entry 'injection.patch'")
+    assert "did you mean 'inlet'" in msg and "walls" in msg
