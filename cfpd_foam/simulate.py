@@ -14,13 +14,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config as cfgmod
+from .distributions import sample_property
 from .drivers import RunSetup, advance, pack_terms, setup_run
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
-from .inject import InjectionResult, inject_box, inject_patch, inject_positions, read_positions
+from .inject import (
+    InjectionResult,
+    check_injection_patch,
+    inject_box,
+    inject_patch,
+    inject_positions,
+    read_positions,
+)
 from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
-from .particles import ACTIVE, DEPOSIT, REBOUND, ParticleSet, make_particles
+from .particles import ACTIVE, SOLID_SPHERE_J, ParticleSet, make_particles
+from .patches import contact_mask, patch_fluxes, patch_interactions
 from .physics.parts import RunContext
 from .physics.resistance import relaxation_time, stokes_drag
 
@@ -45,7 +54,7 @@ class Job:
 def _radius_sampler(cfg: cfgmod.TrackConfig, rng: np.random.Generator):
     if cfg.model == "tracer":
         return lambda k: np.zeros(k)
-    return lambda k: 0.5 * cfgmod.sample_property(cfg.particle.diameter, k, rng)
+    return lambda k: 0.5 * sample_property(cfg.particle.diameter, k, rng)
 
 
 def _wall_lists(case: LoadedCase, wall_mask: np.ndarray, reach: float
@@ -68,21 +77,23 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         case: the loaded case (``foam.load_case``).
     """
     mesh = case.mesh
+    check_injection_patch(cfg, mesh.patch_names)
     flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
-    kind, en, et = cfgmod.patch_interactions(cfg, mesh.patch_names, mesh.patch_types)
+    kind, en, et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
+                                      patch_fluxes(mesh, case.U_vert))
     rng = np.random.default_rng(cfg.seed)
     # radius bound for the wall lists: sample the diameter distribution generously
     if cfg.model == "tracer":
         a_max = 0.0
     else:
-        probe = cfgmod.sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
+        probe = sample_property(cfg.particle.diameter, 4096, np.random.default_rng(0))
         d = cfg.particle.diameter
         if getattr(d, "distribution", "fixed") == "fixed":
             dmax = probe.max()
         else:
             dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
-    wall_mask = (kind == DEPOSIT) | (kind == REBOUND)
+    wall_mask = contact_mask(kind)
     # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
@@ -105,7 +116,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         a_max = float(a.max())
         wall_reach = a_max + 0.25 * h_mean
         wall_ptr, wall_idx = _wall_lists(case, wall_mask, wall_reach)
-    rho_p = cfgmod.sample_property(cfg.particle.density, len(a), rng)
+    rho_p = sample_property(cfg.particle.density, len(a), rng)
     particles = make_particles(res.r, a, rho_p, res.cell, t_inject=inj.time, seed=cfg.seed)
     # ids follow the request order (file line number), so they are stable
     particles.id[:] = res.index
@@ -140,7 +151,8 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       wall_ptr=wall_ptr, wall_idx=wall_idx, wall_reach=wall_reach,
                       wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
                       rotation=cfg.rotation and cfg.model != "tracer",
-                      brownian_torque=cfg.brownian_torque, driver=cfg.driver)
+                      brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
+                      driver=cfg.driver)
     slip = terminal_slip(cfg, particles)
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..integrators.ou import SCHEME_EXACT
 from ..mesh import wall_candidates, wall_face_bounds
-from ..particles import DEPOSIT, ESCAPE, REBOUND, SOLID_SPHERE_J, ParticleSet
+from ..particles import SOLID_SPHERE_J, ParticleSet
+from ..patches import contact_mask, patch_interactions
 from ..physics.parts import RunContext, force_terms
 from .build import KernelSpec, kernels_for, spec_for
 from .kernels import N_COEF, N_SAMPLE, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
@@ -99,9 +100,9 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
         kT: thermal energy [J] (0: no Brownian force or torque).
         scheme: (N,) int8 ``integrators.SCHEME_*``; exact OU if None.
         terms: packed force terms (``pack_terms``); none if None.
-        patch_action / patch_en / patch_et: (P,) patch table (default: deposit on
-            ``wall`` patches, escape elsewhere, e = et = 1; resolve it with
-            ``patches.patch_interactions`` for a run).
+        patch_action / patch_en / patch_et: (P,) patch table (default: the policy of
+            ``patches.patch_interactions`` by patch type without rules, every open patch
+            taken as an outflow; a run resolves it with the flow's fluxes).
         wall_ptr, wall_idx: ``mesh.wall_candidates`` for the deposit and rebound patches,
             built for radius wall_reach [m] (built here if None, for the largest radius).
         faxen, rotation, brownian_torque: switches; J = I / (m a^2).
@@ -114,16 +115,17 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               else np.ascontiguousarray(scheme, np.int8))
     npatch = len(mesh.patch_names)
     if patch_action is None:
-        patch_action = np.array([DEPOSIT if t == "wall" else ESCAPE for t in mesh.patch_types],
-                                dtype=np.int8)
+        patch_action, en, et = patch_interactions((), mesh.patch_names, mesh.patch_types,
+                                                  np.zeros(npatch))
+        patch_en = en if patch_en is None else patch_en
+        patch_et = et if patch_et is None else patch_et
     patch_action = np.ascontiguousarray(patch_action, np.int8)
     patch_en = np.ones(npatch) if patch_en is None else np.asarray(patch_en, np.float64)
     patch_et = np.ones(npatch) if patch_et is None else np.asarray(patch_et, np.float64)
     if wall_reach is None:
         wall_reach = float(particles.a.max()) if n else 0.0
     if wall_ptr is None:
-        walls = (patch_action == DEPOSIT) | (patch_action == REBOUND)
-        wall_ptr, wall_idx = wall_candidates(mesh, walls, wall_reach)
+        wall_ptr, wall_idx = wall_candidates(mesh, contact_mask(patch_action), wall_reach)
     if wall_bounds is None:
         wall_bounds = wall_face_bounds(mesh)
     terms = {} if terms is None else dict(terms)
