@@ -4,4 +4,4 @@ A new term is one module here (a ``parts.ForceTerm`` subclass with its kernel an
 parameters) plus its import below.
 """
 
-from . import gravity  # noqa: F401
+from . import gravity, lift  # noqa: F401
