@@ -36,6 +36,7 @@ import numpy as np
 
 from .distributions import DISTRIBUTIONS, Distribution
 from .particles import PATCH_ACTIONS
+from .physics.parts import force_terms
 from .settings_types import (
     Bad,
     ConfigError,
@@ -66,6 +67,7 @@ TRACK_PROPERTIES = "constant/trackProperties"
 MODELS = ("tracer", "inertial", "brownian")
 INTEGRATORS = ("auto", "exact", "overdamped")
 INJECTION_TYPES = ("patch", "box", "file")
+DRIVER_CHOICES = ("auto", "fused", "lockstep")
 INJECTION_VELOCITIES = ("fluid", "zero")
 POSITION_FILE_SUFFIXES = (".csv", ".txt", ".npy")
 
@@ -168,6 +170,8 @@ class TrackConfig:
     fluid: FluidConfig
     patches: tuple[PatchRule, ...]
     output: OutputConfig
+    driver: str = "auto"
+    forces: tuple[tuple[str, dict], ...] = ()
     case: Path = field(default=Path("."), compare=False)
     source: str = field(default="", compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)
@@ -299,7 +303,26 @@ SCHEMA: tuple[Entry, ...] = (
        boolean),
     _e("output.maxTrackParticles", "10000", "", "record tracks of at most this many "
        "particles (evenly spaced ids)", integer(0), "max_track_particles"),
+    _e("driver", "auto", "", "auto | fused (each particle's steps back to back: particles "
+       "that do not interact) | lockstep (all particles one step at a time); auto = fused "
+       "while no interaction part is on", word(DRIVER_CHOICES)),
 )
+
+
+def _force_entries() -> tuple[Entry, ...]:
+    """Schema entries declared by the registered force terms (``physics.parts``):
+    ``forces.<term>.enabled`` and one ``forces.<term>.<param>`` per parameter."""
+    out = []
+    for name, term in force_terms().items():
+        out.append(_e(f"forces.{name}.enabled", "true" if term.default_on else "false", "",
+                      f"{term.help} (model {', '.join(term.models)})", boolean,
+                      f"{name}.enabled"))
+        out += [_e(f"forces.{name}.{p.name}", p.default, p.unit, p.help, p.parse,
+                   f"{name}.{p.name}") for p in term.params]
+    return tuple(out)
+
+
+SCHEMA = SCHEMA + _force_entries()
 
 _ENTRIES = {e.key: e for e in SCHEMA}
 # the sub-dictionaries of the top level, in schema order (``patches`` is read by its rules)
@@ -709,9 +732,29 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
                max_steps=max_steps, gravity=gravity)
     return TrackConfig(
         **top, injection=injection, particle=particle, fluid=fluid, patches=patches,
-        output=output, case=case, source=str(file) if exists else "defaults",
-        notes=tuple(notes),
+        output=output, forces=_forces(ctx, get, vals, top["model"]), case=case,
+        source=str(file) if exists else "defaults", notes=tuple(notes),
     )
+
+
+def _forces(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
+            ) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The enabled force terms of the run with their parameter values, in registry order.
+    A term that does not apply to the model is off; switching it on is an error."""
+    out = []
+    for name, term in force_terms().items():
+        key = f"forces.{name}.enabled"
+        if not get(key):
+            continue
+        if model not in term.models:
+            if key in vals:
+                raise ConfigError(
+                    f"{ctx.where(key)}: entry '{key}': the term {name} applies to model "
+                    f"{' or '.join(term.models)}, not {model}. {ctx.fix(key)} Switch it off "
+                    "or change 'model'.")
+            continue
+        out.append((name, {p.name: get(f"forces.{name}.{p.name}") for p in term.params}))
+    return tuple(out)
 
 
 def _injection(ctx: _Ctx, v: dict[str, Any]) -> InjectionConfig:

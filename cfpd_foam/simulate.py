@@ -152,7 +152,7 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
                       rotation=cfg.rotation and cfg.model != "tracer",
                       brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
-                      driver=cfg.driver)
+                      driver="fused" if cfg.driver == "auto" else cfg.driver)
     slip = terminal_slip(cfg, particles)
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -182,8 +182,8 @@ def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
     """tau_p, particle Reynolds and Stokes numbers at injection (warns when Re_p > 1).
 
     Re_p = 2 a |u_slip| rho_f / mu with u_slip the larger of the injection slip and the
-    terminal settling slip ``slip_term`` [m/s]; St = tau_p U_ref / L_ref with U_ref the largest vertex speed
-    and L_ref the smallest extent of the mesh bounding box.
+    terminal settling slip ``slip_term`` [m/s]; St = tau_p U_ref / L_ref with U_ref the
+    largest vertex speed and L_ref the smallest extent of the mesh bounding box.
     """
     if particles.n == 0 or cfg.model == "tracer":
         return {"model": cfg.model}

@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from . import config as cfgmod
-from .engine import STAT_CROSSINGS, STAT_REBOUNDS, STAT_REJECTED, STAT_WALK_RETRY
 from .foam import FoamCaseError, load_case
 from .inject import InjectionError
 
@@ -157,16 +156,13 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     timings["tracking_s"] = time.perf_counter() - t2
     if bar is not None:
         bar.close()
-    stats = job.stats.sum(axis=0)
     extra = {
         "case": str(loaded.path), "flow_time": loaded.time, "run": run_dir.name,
         "end_time_s": t_end, "n_tets": loaded.mesh.n_tets,
         "patches": dict(zip(loaded.mesh.patch_names, loaded.mesh.patch_types, strict=True)),
         "injection": inj, "particles": job.diagnostics,
-        "engine": {"face_crossings": int(stats[STAT_CROSSINGS]),
-                   "wall_rebounds": int(stats[STAT_REBOUNDS]),
-                   "walk_retries": int(stats[STAT_WALK_RETRY]),
-                   "rejected_steps": int(stats[STAT_REJECTED])},
+        "engine": {"driver": job.setup.driver, "force_terms": list(job.setup.terms),
+                   **job.setup.counters()},
         "timings": timings, "settings": cfgmod.config_as_dict(cfg),
     }
     summary = summarize(p, loaded.mesh.patch_names, extra)

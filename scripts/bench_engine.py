@@ -14,6 +14,7 @@ is asserted anywhere; this only measures.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import platform
 import statistics
@@ -28,8 +29,9 @@ from cfpd_foam.foam import load_case
 from cfpd_foam.simulate import prepare, run
 
 
-def one(case, model, n, dt, steps, threads, reps, seed=1):
-    over = {"model": model, "nParticles": str(n), "deltaT": str(dt),
+def one(case, model, n, dt, steps, threads, reps, seed=1, driver="fused", lift=False):
+    over = {"driver": driver, "forces.saffmanMeiLift.enabled": str(lift).lower(),
+            "model": model, "nParticles": str(n), "deltaT": str(dt),
             "endTime": str(dt * steps), "writeInterval": str(dt * steps),
             "injection.type": "box", "injection.min": "(0.5e-3 -0.5e-3 -0.5e-3)",
             "injection.max": "(5.5e-3 0.5e-3 0.5e-3)", "seed": str(seed),
@@ -46,10 +48,11 @@ def one(case, model, n, dt, steps, threads, reps, seed=1):
         if rep > 0:
             times.append(dt_wall)
     med = statistics.median(times)
-    st = job.stats.sum(axis=0)
+    st = job.setup.stats.sum(axis=0)
     fates = np.bincount(job.particles.fate, minlength=3)
     return {
-        "model": model, "N": n, "dt_s": dt, "steps": steps, "threads": threads,
+        "model": model, "driver": driver, "lift": lift, "N": n, "dt_s": dt, "steps": steps,
+        "threads": threads,
         "wall_s_median": med, "wall_s_all": times,
         "particle_steps_per_s": n * steps / med,
         "face_crossings_per_particle_step": float(st[0]) / (n * steps),
@@ -68,16 +71,25 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--drivers", nargs="+", default=["fused", "lockstep"])
+    ap.add_argument("--lift", nargs="+", default=["off", "on"],
+                    help="Saffman-Mei lift off and/or on (inertial and brownian models)")
     ap.add_argument("--out", type=Path, default=Path("bench_out/bench_engine.json"))
     a = ap.parse_args(argv)
     rows = []
     for model in a.models:
-        for n in a.n:
-            for th in a.threads:
-                r = one(a.case, model, n, a.dt, a.steps, th, a.reps)
+        lifts = ["off"] if model == "tracer" else a.lift
+        for lift, n, th in itertools.product(lifts, a.n, a.threads):
+            fused = None
+            for drv in a.drivers:
+                r = one(a.case, model, n, a.dt, a.steps, th, a.reps, driver=drv,
+                        lift=lift == "on")
+                if drv == "fused":
+                    fused = r["particle_steps_per_s"]
+                r["ratio_to_fused"] = r["particle_steps_per_s"] / fused if fused else None
                 rows.append(r)
-                print(f"{model:9s} N={n:>8d} threads={th} dt={a.dt:g}: "
-                      f"{r['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
+                print(f"{model:9s} lift={lift:3s} {drv:8s} N={n:>8d} threads={th} "
+                      f"dt={a.dt:g}: {r['particle_steps_per_s'] / 1e6:8.2f} M particle-steps/s "
                       f"({r['wall_s_median']:.3f} s; {r['face_crossings_per_particle_step']:.3f} "
                       f"crossings/step; fates {r['fates']})", flush=True)
     lc = load_case(a.case)
@@ -87,11 +99,13 @@ def main(argv=None) -> int:
            "date": time.strftime("%Y-%m-%dT%H:%M:%S"), "results": rows}
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(out, indent=2))
-    print(f"\n{'model':9s} {'N':>8s} {'thr':>3s} {'M steps/s':>10s} {'cross/step':>10s}")
+    print(f"\n{'model':9s} {'lift':4s} {'driver':8s} {'N':>8s} {'thr':>3s} {'M steps/s':>10s} "
+          f"{'/fused':>7s} {'cross/step':>10s}")
     for r in rows:
-        print(f"{r['model']:9s} {r['N']:>8d} {r['threads']:>3d} "
-              f"{r['particle_steps_per_s'] / 1e6:>10.2f} "
-              f"{r['face_crossings_per_particle_step']:>10.3f}")
+        ratio = f"{r['ratio_to_fused']:7.2f}" if r["ratio_to_fused"] else "      -"
+        print(f"{r['model']:9s} {('on' if r['lift'] else 'off'):4s} {r['driver']:8s} "
+              f"{r['N']:>8d} {r['threads']:>3d} {r['particle_steps_per_s'] / 1e6:>10.2f} "
+              f"{ratio} {r['face_crossings_per_particle_step']:>10.3f}")
     print(f"written {a.out}")
     return 0
 

@@ -12,9 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from cfpd_foam.engine import STAT_REBOUNDS, advance_particles, order_by_cell
+from cfpd_foam.drivers import advance_particles
+from cfpd_foam.drivers.kernels import STAT_REBOUNDS, order_by_cell
 from cfpd_foam.flow import build_flow
-from cfpd_foam.integrate import SCHEME_EXACT, SCHEME_OVERDAMPED, quat_rotate_vector
+from cfpd_foam.integrators import SCHEME_EXACT, SCHEME_OVERDAMPED, quat_rotate_vector
 from cfpd_foam.mesh import locate, wall_candidates, wall_distance
 from cfpd_foam.meshgen import box_mesh
 from cfpd_foam.particles import ACTIVE, DEPOSIT, DEPOSITED, REBOUND, make_particles
@@ -31,6 +32,7 @@ MASS = RHO * 4 / 3 * math.pi * A**3
 TAU = MASS / BETA
 DR = KT / (8 * math.pi * MU * A**3)
 SIDE = 40e-6
+G_VEC = (0.0, 0.0, -9.81)
 
 
 def quiescent_box(n=(4, 4, 4), side=SIDE, U=None, G=None):
@@ -149,10 +151,8 @@ def test_terminal_settling_speed(scheme_id, dt):
     rho_p = 2500.0
     r = np.full((n, 3), SIDE / 2)
     p = make_particles(r, A, rho_p, locate(mesh, r))
-    g = np.array([0.0, 0.0, -9.81])
-    f = (p.m * (1 - 1000.0 / rho_p))[:, None] * g
     # 1000 steps: > 80 tau_p for the exact scheme, so exp(-t/tau_p) is below rounding
-    advance_particles(mesh, flow, p, dt=dt, n_steps=1000, force=f,
+    advance_particles(mesh, flow, p, dt=dt, n_steps=1000, gravity=G_VEC,
                       scheme=np.full(n, scheme_id, np.int8))
     vs = 2 * (rho_p - 1000.0) * 9.81 * A**2 / (9 * MU)
     np.testing.assert_allclose(p.v[:, 2], -vs, rtol=1e-9)
@@ -166,9 +166,8 @@ def test_settling_with_brownian_noise():
     rho_p = 2500.0
     r = np.full((n, 3), 100e-6)
     p = make_particles(r, A, rho_p, locate(mesh, r), seed=5)
-    f = (p.m * (1 - 1000.0 / rho_p))[:, None] * np.array([0.0, 0.0, -9.81])
     dt, steps = 1e-3, 200
-    advance_particles(mesh, flow, p, dt=dt, n_steps=steps, kT=KT, force=f,
+    advance_particles(mesh, flow, p, dt=dt, n_steps=steps, kT=KT, gravity=G_VEC,
                       scheme=np.full(n, SCHEME_OVERDAMPED, np.int8), rotation=False)
     t = dt * steps
     vs = 2 * (rho_p - 1000.0) * 9.81 * A**2 / (9 * MU)
@@ -224,11 +223,11 @@ def test_wall_rebound_keeps_particles_inside_and_off_the_wall():
     p = make_particles(r, a, RHO, locate(mesh, r), seed=9)
     kind = np.full(6, REBOUND, np.int8)
     ptr, idx = wall_candidates(mesh, np.ones(6, bool), a)
-    stats = advance_particles(mesh, flow, p, dt=1e-3, n_steps=300, kT=KT * 1e4,
-                              scheme=np.full(n, SCHEME_OVERDAMPED, np.int8), patch_kind=kind,
+    setup = advance_particles(mesh, flow, p, dt=1e-3, n_steps=300, kT=KT * 1e4,
+                              scheme=np.full(n, SCHEME_OVERDAMPED, np.int8), patch_action=kind,
                               wall_ptr=ptr, wall_idx=idx)
     assert np.all(p.fate == ACTIVE)
-    assert stats[:, STAT_REBOUNDS].sum() > 1000          # the walls were hit often
+    assert setup.stats[:, STAT_REBOUNDS].sum() > 1000          # the walls were hit often
     assert np.all(locate(mesh, p.r) >= 0)
     exact = np.minimum(p.r, 20e-6 - p.r).min(axis=1)
     assert np.all(exact >= a * (1 - 1e-9))
@@ -249,7 +248,7 @@ def test_elastic_wall_rebound_reverses_normal_velocity():
         p.v[:] = [0.0, 0.0, -1.0]
         kind = np.full(6, REBOUND, np.int8)
         en_arr = np.full(6, en)
-        advance_particles(mesh, flow, p, dt=1e-6, n_steps=200, patch_kind=kind, patch_en=en_arr)
+        advance_particles(mesh, flow, p, dt=1e-6, n_steps=200, patch_action=kind, patch_en=en_arr)
         tau = p.m[0] / (6 * math.pi * MU * 20e-6)
         # drag decays the speed before and after the impact: v = e_n exp(-t / tau)
         assert p.v[0, 2] == pytest.approx(en * math.exp(-200e-6 / tau), rel=1e-9)
@@ -262,9 +261,8 @@ def test_interception_deposits_on_contact():
     a = 5e-6
     r = np.array([[100e-6, 100e-6, 30e-6]])
     p = make_particles(r, a, 2500.0, locate(mesh, r))
-    f = (p.m * (1 - 1000.0 / 2500.0))[:, None] * np.array([0.0, 0.0, -9.81])
     kind = np.full(6, DEPOSIT, np.int8)
-    advance_particles(mesh, flow, p, dt=1e-3, n_steps=2000, force=f, patch_kind=kind,
+    advance_particles(mesh, flow, p, dt=1e-3, n_steps=2000, gravity=G_VEC, patch_action=kind,
                       scheme=np.full(1, SCHEME_OVERDAMPED, np.int8))
     vs = 2 * 1500.0 * 9.81 * a**2 / (9 * MU)
     assert p.fate[0] == DEPOSITED and p.patch[0] == 4          # zmin
@@ -297,7 +295,7 @@ def test_tracer_follows_linear_flow_across_many_tets():
     dt, steps = 2e-5, 150                           # Omega dt = 0.04, Omega t = 6 rad
     st = advance_particles(mesh, flow, p, dt=dt, n_steps=steps,
                            scheme=np.full(n, 2, np.int8))
-    assert st[:, 0].min() >= 8 and st[:, 0].mean() > 20    # crossings per particle
+    assert st.stats[:, 0].min() >= 8 and st.stats[:, 0].mean() > 20    # crossings per particle
     ang = phi + om * dt * steps
     expect = ctr + np.column_stack([rad * np.cos(ang), rad * np.sin(ang), r0[:, 2] - ctr[2]])
     np.testing.assert_allclose(p.r, expect, rtol=0, atol=1e-6 * SIDE)
@@ -317,7 +315,7 @@ def test_overdamped_step_is_euler_map_of_linear_flow():
     dt, steps = 5e-5, 40
     st = advance_particles(mesh, flow, p, dt=dt, n_steps=steps, faxen=False, rotation=False,
                            scheme=np.full(n, SCHEME_OVERDAMPED, np.int8))
-    assert st[:, 0].sum() > 2 * n
+    assert st.stats[:, 0].sum() > 2 * n
     step = np.linalg.matrix_power(np.eye(3) + A_mat * dt, steps)
     np.testing.assert_allclose(p.r, ctr + (r0 - ctr) @ step.T, atol=1e-10 * SIDE)
 

@@ -83,11 +83,18 @@ def assembly_source(spec: KernelSpec) -> str:
     return "\n".join(lines)
 
 
+# the modules the kernels are compiled from (kernels.py and what it imports, the terms):
+# a change in any of them makes new kernel files; other modules may change freely
+_KERNEL_SOURCES = ("flow.py", "mesh.py", "particles.py", "collide.py", "rng.py",
+                   "integrators/*.py", "physics/*.py", "physics/*/*.py", "drivers/kernels.py")
+
+
 @lru_cache(maxsize=1)
 def _package_digest() -> str:
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
+    files = sorted({p for pat in _KERNEL_SOURCES for p in root.glob(pat)})
+    for p in files:
         h.update(str(p.relative_to(root)).encode())
         h.update(p.read_bytes())
     return h.hexdigest()

@@ -73,7 +73,7 @@ STAT_REBOUNDS = 1       # wall rebounds and inflow reflections
 STAT_WALK_RETRY = 2     # walks that hit the step bound and were retried
 STAT_REJECTED = 3       # steps rejected because the walk could not be completed
 N_STATS = 4
-STAT_NAMES = ("face_crossings", "rebounds", "walk_retries", "rejected_steps")
+STAT_NAMES = ("face_crossings", "wall_rebounds", "walk_retries", "rejected_steps")
 
 # per-particle step coefficients (``step_coefficients``)
 C_BETA, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7

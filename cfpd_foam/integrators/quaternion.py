@@ -6,6 +6,7 @@ import math
 
 import numba
 
+
 @numba.njit(cache=True, fastmath=False)
 def quat_mul(
     a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float, b3: float

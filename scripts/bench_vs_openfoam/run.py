@@ -658,7 +658,7 @@ def snapshot_cfpd(a) -> None:
 
 def check_cfpd(a) -> None:
     out = subprocess.run([sys.executable, "-c", "import cfpd_foam, cfpd_foam.track, "
-                          "cfpd_foam.engine; print(cfpd_foam.__file__)"],
+                          "cfpd_foam.drivers; print(cfpd_foam.__file__)"],
                          cwd=a.work, env=cfpd_env(a, 1, a.numba_cache), capture_output=True,
                          text=True)
     if out.returncode != 0:

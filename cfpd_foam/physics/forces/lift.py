@@ -61,11 +61,11 @@ References:
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba as nb
 import numpy as np
 
+from ...settings_types import boolean
 from ..parts import ForceTerm, Param, RunContext
 
 # Saffman's 6.46 for F in terms of the radius a; 6.46 / 4 for the diameter d.
@@ -118,14 +118,6 @@ def saffman_mei_lift(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy
             0.0, 0.0, 0.0)
 
 
-def _boolean(x: Any) -> bool:
-    # the settings' own boolean parser (imported here: the settings module may import the
-    # parts to build its schema)
-    from ...config import _boolean as parse
-
-    return parse(x)
-
-
 class SaffmanMeiLift(ForceTerm):
     name = "saffmanMeiLift"
     help = ("Saffman shear lift 1.615 f d^2 sqrt(rho_f mu/|curl U|) (U - v) x curl U, "
@@ -135,7 +127,7 @@ class SaffmanMeiLift(ForceTerm):
     needs = frozenset({"U", "gradU"})
     params = (
         Param("mei", "true", "", "Mei's (1992) finite-Reynolds-number correction of the "
-              "Saffman lift (false: Saffman's Re_p << Re_G^0.5 << 1 value)", _boolean),
+              "Saffman lift (false: Saffman's Re_p << Re_G^0.5 << 1 value)", boolean),
     )
     kernel = saffman_mei_lift
 

@@ -1,4 +1,9 @@
-"""Tests of cfpd_foam.integrate against the theory of the Langevin equation.
+"""Tests of cfpd_foam.integrators against the theory of the Langevin equation.
+
+The coefficients and quaternion helpers are tested directly; every statistical and
+dynamical test drives the engine itself (``cfpd_foam.drivers``) through ``engine_free``:
+particles far from the walls of a 2 m box whose vertex fields are a uniform or linear
+flow (interpolated exactly), so that the update that runs is the update that is tested.
 
 Units SI.  Reference particle: a = 0.5 um, rho = 1000 kg/m^3 in water
 (mu = 1e-3 Pa s) at T = 300 K: D = kT/(6 pi mu a) = 4.4e-13 m^2/s,
@@ -18,24 +23,26 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cfpd_foam.integrate import (
+from cfpd_foam.drivers import advance, pack_terms, setup_run
+from cfpd_foam.drivers.kernels import N_COEF, step_coefficients
+from cfpd_foam.flow import build_flow
+from cfpd_foam.integrators import (
     AUTO_OVERDAMPED_X,
     SCHEME_EXACT,
     SCHEME_OVERDAMPED,
     SCHEME_TRACER,
     choose_scheme,
-    coefficient_table,
-    coefficients,
     ou_coefficients,
     overdamped_coefficients,
     quat_from_rotvec,
     quat_mul,
     quat_rotate_vector,
     rotate_quat,
-    simulate_free,
-    step_free,
 )
-from cfpd_foam.rng import seed_streams
+from cfpd_foam.mesh import locate
+from cfpd_foam.meshgen import box_mesh
+from cfpd_foam.particles import ACTIVE, make_particles
+from cfpd_foam.physics.parts import RunContext
 
 KT = 1.380649e-23 * 300.0
 MU = 1.0e-3
@@ -113,13 +120,16 @@ def test_coefficients_limits_and_schemes():
     assert e1 == 0.0 and s_vv == pytest.approx(math.sqrt(kTm * (1 - 1 / (2e8 - 3))), rel=1e-15)
     e1, f1, s_rr, s_vr, s_vv = ou_coefficients(1.0, 0.0, kTm)  # tau = 0: x = inf
     assert (e1, f1, s_rr, s_vr) == (0.0, 0.0, 0.0, 0.0)
-    # the common-formula coefficients of the other schemes
-    assert coefficients(SCHEME_EXACT, dt, tau, kTm) == ou_coefficients(dt, tau, kTm)
-    assert coefficients(SCHEME_OVERDAMPED, dt, tau, kTm) == (0.0, 0.0, s_r, 0.0, 0.0)
-    assert coefficients(SCHEME_TRACER, dt, tau, kTm) == (0.0, 0.0, 0.0, 0.0, 0.0)
-    tab = coefficient_table(np.array([0, 1, 2], dtype=np.int8), dt, np.full(3, tau), kTm)
-    assert tab.shape == (3, 5)
-    assert tuple(tab[1]) == (0.0, 0.0, s_r, 0.0, 0.0)
+    # the engine's per-particle table holds exactly these coefficients
+    m = 1e-15
+    a = (m / (RHO * 4.0 / 3.0 * math.pi)) ** (1 / 3)
+    beta = 6.0 * math.pi * MU * a
+    out = np.empty((3, N_COEF))
+    step_coefficients(np.array([0, 1, 2], np.int8), np.full(3, a), np.full(3, m),
+                      np.full(3, 0.4 * m * a * a), MU, kTm * m, dt, True, True, out)
+    assert tuple(out[0, 1:6]) == ou_coefficients(dt, m / beta, kTm)
+    assert out[1, 6] == overdamped_coefficients(dt, m / beta, kTm)
+    assert np.all(out[2] == 0.0)                     # tracer: no resistance, no noise
 
 
 def test_choose_scheme_and_validation():
@@ -141,12 +151,6 @@ def test_choose_scheme_and_validation():
         choose_scheme(1.0, np.array([1.0, -1.0]))
     with pytest.raises(ValueError, match="scalar"):
         choose_scheme(np.array([1.0, 2.0]), tau)
-    with pytest.raises(ValueError, match="kT/m"):
-        coefficient_table(np.zeros(2, np.int8), 1.0, np.ones(2), -1.0)
-    with pytest.raises(ValueError, match="scheme ids"):
-        coefficient_table(np.array([5], np.int8), 1.0, np.ones(1), 1.0)
-    with pytest.raises(ValueError, match="tau"):
-        coefficient_table(np.zeros(1, np.int8), 1.0, np.zeros(1), 1.0)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -193,6 +197,68 @@ def test_quaternion_helpers_against_scipy():
 
 
 # ----------------------------------------------------------------------------------------------
+# the engine in free space
+# ----------------------------------------------------------------------------------------------
+
+_BOX = {}
+
+
+def _box(U0, G):
+    key = (tuple(np.ravel(U0)), tuple(np.ravel(G)))
+    if key not in _BOX:
+        mesh = box_mesh((3, 3, 3), (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
+        P = mesh.points.shape[0]
+        U = np.asarray(U0, float)[None, :] + mesh.points @ np.asarray(G, float).T
+        _BOX[key] = mesh, build_flow(mesh, U, np.broadcast_to(G, (P, 3, 3)).copy(), RHO, MU)
+    return _BOX[key]
+
+
+def engine_free(r0, a, m, inertia, mu, kT, dt, n_steps, v0=None, omega0=None,
+                U0=(0.0, 0.0, 0.0), G=None, F=None, scheme="exact", seed=0,
+                record_every=None, driver="fused", rotation=True):
+    """Spheres of radius a [m] and mass m [kg] (solid: inertia = 0.4 m a^2) at r0 (N, 3)
+    [m], moved by the engine for n_steps of dt [s] in the flow U = U0 + G x of a 2 m box
+    (walls never reached; mu must be MU).  F (3,) [N]: a constant force on each, applied
+    as the gravity term with g = F / (m (1 - rho_f / rho_p)).  Returns the records
+    {t, r, v, omega, q} every ``record_every`` steps (first and last always)."""
+    assert mu == MU and inertia == pytest.approx(0.4 * m * a * a, rel=1e-12)
+    mesh, flow = _box(U0, np.zeros((3, 3)) if G is None else G)
+    r0 = np.atleast_2d(np.asarray(r0, float))
+    rho_p = m / (4.0 / 3.0 * math.pi * a**3)
+    p = make_particles(r0, a, rho_p, locate(mesh, r0), seed=seed)
+    if v0 is not None:
+        p.v[:] = v0
+    if omega0 is not None:
+        p.omega[:] = omega0
+    tau = p.m / (6.0 * math.pi * MU * p.a)
+    sch = (np.full(p.n, SCHEME_TRACER, np.int8) if scheme == "tracer"
+           else choose_scheme(dt, tau, scheme))
+    terms = {}
+    if F is not None:
+        g = np.asarray(F, float) / (p.m[0] * (1.0 - RHO / rho_p))
+        terms = pack_terms({"gravity": {}}, RunContext(RHO, MU, tuple(g), 300.0))
+    setup = setup_run(mesh, p, dt=dt, mu=MU, rho_f=RHO, kT=kT, scheme=sch, terms=terms,
+                      driver=driver, rotation=rotation)
+    every = record_every or n_steps
+    rec = {k: [getattr(p, k).copy()] for k in ("r", "v", "omega", "q")}
+    t = [0.0]
+    done = 0
+    while done < n_steps:
+        k = min(every, n_steps - done)
+        advance(mesh, flow, p, setup, k, done * dt)
+        done += k
+        t.append(done * dt)
+        for key in rec:
+            rec[key].append(getattr(p, key).copy())
+    assert np.all(p.fate == ACTIVE)
+    out = {k: np.array(v) for k, v in rec.items()}
+    out["t"] = np.array(t)
+    out["scheme"] = sch
+    out["stats"] = setup.stats
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
 # (a) free diffusion MSD at any dt / tau
 # ----------------------------------------------------------------------------------------------
 
@@ -208,12 +274,13 @@ def test_quaternion_helpers_against_scipy():
     ],
 )
 def test_free_diffusion_msd(x, scheme, n_steps, every):
-    """MSD(t) = 6D[t - tau(1 - e^-t/tau)] for translation and for the accumulated angle.
+    """MSD(t) = 6D[t - tau(1 - e^-t/tau)] of the engine's translation at any dt / tau.
 
     N = 10^4 particles, initial v and omega Maxwellian (stationary process).
     |dr|^2 is sigma^2 chi^2_3 at each t, so the sample MSD has relative
     standard error sqrt(2/(3N)) = 0.82 %; tolerance 5 sigma = 4.1 % at each of
-    the 20 recorded times.  The angle uses D_r, tau_r = 0.3 tau (x_r = x/0.3).
+    the 20 recorded times.  (Rotation: ``test_rotational_diffusion_cos_theta`` and
+    ``test_equipartition_from_rest``.)
     """
     n = 10_000
     m, inertia, tau, tau_r, D, D_r = sphere()
@@ -221,16 +288,14 @@ def test_free_diffusion_msd(x, scheme, n_steps, every):
     v0 = rng.normal(scale=math.sqrt(KT / m), size=(n, 3))
     w0 = rng.normal(scale=math.sqrt(KT / inertia), size=(n, 3))
     dt = x * tau
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, n_steps, v0=v0, omega0=w0,
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, n_steps, v0=v0, omega0=w0,
                         scheme=scheme, seed=int(x * 10) + len(scheme), record_every=every)
     expect_t = SCHEME_EXACT if (scheme == "exact" or x <= AUTO_OVERDAMPED_X) else SCHEME_OVERDAMPED
-    assert np.all(out["scheme_t"] == expect_t)
+    assert np.all(out["scheme"] == expect_t)
     t = out["t"][1:]
     tol = 5.0 * math.sqrt(2.0 / (3.0 * n))
     msd = np.mean(np.sum(out["r"][1:] ** 2, axis=2), axis=1)
     assert np.max(np.abs(msd / msd_theory(t, D, tau) - 1.0)) < tol
-    msd_r = np.mean(np.sum(out["theta"][1:] ** 2, axis=2), axis=1)
-    assert np.max(np.abs(msd_r / msd_theory(t, D_r, tau_r) - 1.0)) < tol
 
 
 def test_single_step_joint_covariance():
@@ -244,7 +309,7 @@ def test_single_step_joint_covariance():
     m, inertia, tau, tau_r, D, D_r = sphere()
     kTm = KT / m
     for x in (0.01, 1.0, 100.0):
-        out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, x * tau, 1,
+        out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, x * tau, 1,
                             scheme="exact", seed=3)
         dr = out["r"][1].ravel()
         dv = out["v"][1].ravel()
@@ -270,7 +335,7 @@ def test_equipartition_from_rest():
     """
     n = 10_000
     m, inertia, tau, tau_r, D, D_r = sphere()
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.1 * tau, 200,
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.1 * tau, 200,
                         scheme="exact", seed=21, record_every=10)
     t = out["t"][1:]
     tol = 5.0 * math.sqrt(2.0 / (3.0 * n))
@@ -294,7 +359,7 @@ def test_velocity_autocorrelation():
     rng = np.random.default_rng(5)
     v0 = rng.normal(scale=math.sqrt(KT / m), size=(n, 3))
     w0 = rng.normal(scale=math.sqrt(KT / inertia), size=(n, 3))
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.2 * tau, 100, v0=v0,
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 0.2 * tau, 100, v0=v0,
                         omega0=w0, scheme="exact", seed=22, record_every=5)
     t = out["t"]
     for key, kTm, tt in (("v", KT / m, tau), ("omega", KT / inertia, tau_r)):
@@ -325,7 +390,7 @@ def test_rotational_diffusion_cos_theta(scheme):
     n = 20_000
     m, inertia, tau, tau_r, D, D_r = sphere()
     dt = 1e-3 / D_r
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 500, scheme=scheme,
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 500, scheme=scheme,
                         seed=31, record_every=25)
     t = out["t"]
     c = _body_z_cos(out["q"])
@@ -350,7 +415,7 @@ def test_rotation_vector_step_bias_large_steps():
     n = 100_000
     m, inertia, tau, tau_r, D, D_r = sphere()
     dt = 0.25 / D_r
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 3, scheme="overdamped",
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, dt, 3, scheme="overdamped",
                         seed=32)
     c = _body_z_cos(out["q"][-1])
     se = c.std() / math.sqrt(n)
@@ -376,13 +441,13 @@ def test_settling_deterministic():
     """kT = 0: v_z = -w_s (1 - e^-t/tau), z = -w_s [t - tau(1 - e^-t/tau)] (exact, dt/tau = 0.1),
     and v_z = -w_s, z = -w_s t (overdamped), to 1e-12; w_s = 2 (rho_p - rho_f) g a^2 / (9 mu)."""
     m, inertia, tau, D, F, w = _settling(A, 2000.0)
-    out = simulate_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 0.1 * tau, 200, F=F,
+    out = engine_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 0.1 * tau, 200, F=F,
                         scheme="exact", record_every=10)
     t = out["t"][:, None]
     assert np.allclose(out["v"][:, :, 2], w * np.expm1(-t / tau), rtol=1e-12, atol=0)
     assert np.allclose(out["r"][:, :, 2], -w * (t + tau * np.expm1(-t / tau)), rtol=1e-12, atol=0)
     assert np.all(out["r"][:, :, :2] == 0.0)
-    out = simulate_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 1e4 * tau, 50, F=F,
+    out = engine_free(np.zeros((2, 3)), A, m, inertia, MU, 0.0, 1e4 * tau, 50, F=F,
                         scheme="overdamped")
     assert np.allclose(out["v"][1:, :, 2], -w, rtol=1e-14, atol=0)
     assert np.allclose(out["r"][:, :, 2], -w * out["t"][:, None], rtol=1e-12, atol=0)
@@ -398,7 +463,7 @@ def test_settling_brownian_large_dt(scheme):
     """
     n = 10_000
     m, inertia, tau, D, F, w = _settling(A, 2000.0)
-    out = simulate_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 1e-4, 200, F=F, scheme=scheme,
+    out = engine_free(np.zeros((n, 3)), A, m, inertia, MU, KT, 1e-4, 200, F=F, scheme=scheme,
                         seed=41, record_every=20)
     t = out["t"][1:]
     var = KT / m * tau**2 * g_exact(t / tau) if scheme == "exact" else 2 * D * t
@@ -418,7 +483,7 @@ def test_settling_brownian_inertia_resolved():
     n = 10_000
     a = 5e-6
     m, inertia, tau, D, F, w = _settling(a, 2000.0)
-    out = simulate_free(np.zeros((n, 3)), a, m, inertia, MU, KT, 0.1 * tau, 100, F=F,
+    out = engine_free(np.zeros((n, 3)), a, m, inertia, MU, KT, 0.1 * tau, 100, F=F,
                         scheme="exact", seed=42, record_every=5)
     t = out["t"][1:]
     kTm = KT / m
@@ -446,7 +511,7 @@ def test_torque_free_sphere_spins_at_half_vorticity():
     exact, dt/tau_r = 0.1), to 1e-12; the overdamped scheme gives omega = Omega at once."""
     gdot = 10.0
     m, inertia, tau, tau_r, D, D_r = sphere()
-    out = simulate_free(np.array([[0.0, 1e-5, 0.0]]), A, m, inertia, MU, 0.0, 0.1 * tau_r, 500,
+    out = engine_free(np.array([[0.0, 1e-5, 0.0]]), A, m, inertia, MU, 0.0, 0.1 * tau_r, 500,
                         G=_shear(gdot), scheme="exact", record_every=10)
     t = out["t"]
     om = out["omega"][:, 0]
@@ -459,7 +524,7 @@ def test_torque_free_sphere_spins_at_half_vorticity():
     # 500 composed steps: rounding ~ 500 eps at most
     assert np.allclose(q[:, 0], np.cos(ang / 2), rtol=0, atol=1e-13)
     assert np.allclose(q[:, 3], np.sin(ang / 2), rtol=0, atol=1e-13)
-    out = simulate_free(np.zeros((3, 3)), A, m, inertia, MU, KT, 1e-3, 10, G=_shear(gdot),
+    out = engine_free(np.zeros((3, 3)), A, m, inertia, MU, KT, 1e-3, 10, G=_shear(gdot),
                         scheme="overdamped", seed=1)
     assert np.all(out["omega"][1:, :, 2] == -0.5 * gdot)
     assert np.all(out["omega"][1:, :, :2] == 0.0)
@@ -474,7 +539,7 @@ def test_force_free_sphere_moves_with_the_flow():
     v0 = np.stack([gdot * y0, np.zeros(3), np.zeros(3)], axis=1)
     m, inertia, tau, tau_r, D, D_r = sphere()
     for scheme, dt in (("exact", 0.5 * tau), ("overdamped", 1e-3), ("tracer", 1e-3)):
-        out = simulate_free(r0, A, m, inertia, MU, 0.0, dt, 100, v0=v0, G=_shear(gdot),
+        out = engine_free(r0, A, m, inertia, MU, 0.0, dt, 100, v0=v0, G=_shear(gdot),
                             scheme=scheme, record_every=10)
         t = out["t"][:, None]
         assert np.allclose(out["v"][:, :, 0], gdot * y0, rtol=1e-12, atol=0)
@@ -488,7 +553,7 @@ def test_heavy_sphere_relaxes_to_uniform_flow():
     (kT = 0, exact, dt/tau = 0.3, rho_p = 8000), to 1e-12."""
     U0 = np.array([1e-3, -2e-4, 5e-4])
     m, inertia, tau, tau_r, D, D_r = sphere(rho=8000.0)
-    out = simulate_free(np.zeros((1, 3)), A, m, inertia, MU, 0.0, 0.3 * tau, 100, U0=U0,
+    out = engine_free(np.zeros((1, 3)), A, m, inertia, MU, 0.0, 0.3 * tau, 100, U0=U0,
                         scheme="exact", record_every=5)
     t = out["t"][:, None]
     assert np.allclose(out["v"][:, 0], -U0 * np.expm1(-t / tau), rtol=1e-12, atol=0)
@@ -506,9 +571,9 @@ def test_brownian_sphere_in_shear():
     n_p, gdot, dt, y0 = 10_000, 100.0, 1e-3, 2e-6
     m, inertia, tau, tau_r, D, D_r = sphere()
     r0 = np.tile([0.0, y0, 0.0], (n_p, 1))
-    out = simulate_free(r0, A, m, inertia, MU, KT, dt, 100, G=_shear(gdot), scheme="auto",
+    out = engine_free(r0, A, m, inertia, MU, KT, dt, 100, G=_shear(gdot), scheme="auto",
                         seed=51, record_every=10)
-    assert np.all(out["scheme_t"] == SCHEME_OVERDAMPED)
+    assert np.all(out["scheme"] == SCHEME_OVERDAMPED)
     s2 = 2 * D * dt
     ns = np.arange(0, 101, 10)[1:]
     var_x = ns * s2 + gdot**2 * dt**2 * s2 * (ns - 1) * ns * (2 * ns - 1) / 6
@@ -527,97 +592,58 @@ def test_brownian_sphere_in_shear():
 
 @pytest.mark.parametrize("x", [1e-8, 1e-3, 1.0, 1e3, 1e8])
 def test_deterministic_limit_is_exact(x):
-    """kT = 0, constant u, F, Omega, T: r - r0 = w t + (v0 - w) tau (1 - e^-t/tau), v = w + (v0 - w)
-    e^-t/tau (and the same for omega, theta) after 200 steps, to 1e-12 relative; no random draws."""
+    """kT = 0, constant U, F and Omega: r - r0 = w t + (v0 - w) tau (1 - e^-t/tau),
+    v = w + (v0 - w) e^-t/tau, omega = Omega + (w0 - Omega) e^-t/tau_r after 200 steps of the
+    engine, to 1e-12 relative; no random draws (the streams are untouched)."""
     rng = np.random.default_rng(int(-math.log10(x) + 10))
     n = 4
-    m, inertia, tau, tau_r, D, D_r = sphere()
-    beta, beta_r = 6 * math.pi * MU * A, 8 * math.pi * MU * A**3
+    m, inertia, tau, tau_r, D, D_r = sphere(rho=3000.0)
+    beta = 6 * math.pi * MU * A
     U0 = rng.normal(size=3) * 1e-4
-    F = rng.normal(size=(n, 3)) * 1e-13
-    T = rng.normal(size=(n, 3)) * 1e-19
+    F = rng.normal(size=3) * 1e-13
     v0 = rng.normal(size=(n, 3)) * 1e-3
     w0 = rng.normal(size=(n, 3)) * 10.0
-    G = np.array([[0, -3.0, 0], [3.0, 0, 0], [0, 0, 0]])  # rigid rotation; Omega_z = 3
-    r0 = np.zeros((n, 3))
-    out = simulate_free(r0, A, m, inertia, MU, 0.0, x * tau, 200, v0=v0, omega0=w0, U0=U0, G=G * 0,
-                        F=F, T=T, scheme="exact", record_every=20)
+    r0 = rng.normal(size=(n, 3)) * 1e-6
+    out = engine_free(r0, A, m, inertia, MU, 0.0, x * tau, 200, v0=v0, omega0=w0, U0=U0, F=F,
+                      scheme="exact", record_every=20, seed=3)
     t = out["t"][:, None, None]
     w = U0 + F / beta
     v_ref = w + (v0 - w) * np.exp(-t / tau)
-    r_ref = w * t - (v0 - w) * tau * np.expm1(-t / tau)
+    r_ref = r0 + w * t - (v0 - w) * tau * np.expm1(-t / tau)
     assert np.allclose(out["v"], v_ref, rtol=1e-12, atol=0)
-    assert np.allclose(out["r"], r_ref, rtol=1e-12, atol=1e-12 * np.abs(r_ref).max())
-    Om = np.array([0.0, 0.0, 0.0])
-    wr = Om + T / beta_r
-    x_r = x * tau / tau_r
-    if x_r < 700:  # beyond, e^-x_r underflows and the comparison is trivially exact
-        om_ref = wr + (w0 - wr) * np.exp(-t / tau_r)
-        th_ref = wr * t - (w0 - wr) * tau_r * np.expm1(-t / tau_r)
-        assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-12 * np.abs(om_ref).max())
-        assert np.allclose(out["theta"], th_ref, rtol=1e-12, atol=1e-12 * np.abs(th_ref).max())
-    # a rigid-body rotation flow: Omega from G, constant
-    out = simulate_free(r0, A, m, inertia, MU, 0.0, x * tau, 50, omega0=w0, G=G, scheme="exact")
+    assert np.allclose(out["r"] - r0, r_ref - r0, rtol=1e-12,
+                       atol=1e-12 * np.abs(r_ref - r0).max())
+    om_ref = w0 * np.exp(-t / tau_r)
+    assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-300)
+    # a rigid-body rotation flow: Omega = (0, 0, 3) from G, constant
+    G = np.array([[0, -3.0, 0], [3.0, 0, 0], [0, 0, 0]])
+    out = engine_free(r0, A, m, inertia, MU, 0.0, x * tau, 50, omega0=w0, G=G, scheme="exact")
     t = out["t"][:, None, None]
     om_ref = np.array([0, 0, 3.0]) + (w0 - [0, 0, 3.0]) * np.exp(-t / tau_r)
     assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-12 * 10)
-    # no draws: step_free leaves the random state alone and is repeatable
-    s0 = seed_streams(0, np.arange(1))[0]
-    ct = ou_coefficients(x * tau, tau, 0.0)
-    cr = ou_coefficients(x * tau, tau_r, 0.0)
-    args = (x * tau, 0, 0, 0, *v0[0], *w0[0], 1.0, 0, 0, 0, *U0, 0, 0, 3.0, *F[0], *T[0],
-            1 / beta, 1 / beta_r, ct, cr)
-    a1 = step_free(s0, *args)
-    a2 = step_free(s0, *args)
-    assert a1 == a2 and a1[-1] == s0
 
 
 # ----------------------------------------------------------------------------------------------
-# consistency of the driver
+# consistency of the drivers
 # ----------------------------------------------------------------------------------------------
 
 
-def test_step_free_matches_driver_and_threads():
-    """simulate_free equals a loop of step_free bit for bit, whatever the thread count."""
-    m, inertia, tau, tau_r, D, D_r = sphere()
-    n, steps, dt = 6, 30, 2.0 * tau
-    G = _shear(50.0)
-    F = np.array([0.0, 0.0, -1e-15])
-    kw = dict(G=G, F=F, scheme="exact", seed=77)
-    base = simulate_free(np.ones((n, 3)) * 1e-6, A, m, inertia, MU, KT, dt, steps, **kw)
+def test_engine_is_bit_identical_for_any_thread_count_and_driver():
+    """The seeded Brownian run in shear with gravity gives the same bits with 1 and all
+    threads, with the fused and the lockstep driver (per-particle random streams)."""
+    m, inertia, tau, tau_r, D, D_r = sphere(rho=2500.0)
+    n, steps, dt = 64, 30, 2.0 * tau
+    kw = dict(G=_shear(50.0), F=np.array([0.0, 0.0, -1e-15]), scheme="exact", seed=77,
+              record_every=steps)
+    r0 = np.random.default_rng(2).normal(size=(n, 3)) * 1e-6
+    base = engine_free(r0, A, m, inertia, MU, KT, dt, steps, **kw)
     old = numba.get_num_threads()
     try:
         for nt in sorted({1, numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(nt)
-            again = simulate_free(np.ones((n, 3)) * 1e-6, A, m, inertia, MU, KT, dt, steps, **kw)
-            for key in ("r", "v", "omega", "q", "theta"):
-                assert np.array_equal(again[key], base[key])
+            for driver in ("fused", "lockstep"):
+                again = engine_free(r0, A, m, inertia, MU, KT, dt, steps, driver=driver, **kw)
+                for key in ("r", "v", "omega", "q"):
+                    assert np.array_equal(again[key], base[key]), (nt, driver, key)
     finally:
         numba.set_num_threads(old)
-    states = seed_streams(77, np.arange(n))
-    # the driver's arithmetic: mobilities first, tau = m * mob (bit-exact comparison)
-    mob, mob_r = 1.0 / (6.0 * np.pi * MU * A), 1.0 / (8.0 * np.pi * MU * A**3)
-    ct = ou_coefficients(dt, m * mob, KT / m)
-    cr = ou_coefficients(dt, inertia * mob_r, KT / inertia)
-    k = 3
-    s = states[k]
-    st = (1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
-    for _ in range(steps):
-        ux, uy, uz = G @ np.array(st[:3])
-        *st, s = step_free(np.uint64(s), dt, *st, ux, uy, uz, 0.0, 0.0, -25.0, *F, 0.0, 0.0, 0.0,
-                           mob, mob_r, ct, cr)
-        st = tuple(st)
-    assert np.array_equal(np.array(st[:3]), base["r"][-1, k])
-    assert np.array_equal(np.array(st[3:6]), base["v"][-1, k])
-    assert np.array_equal(np.array(st[6:9]), base["omega"][-1, k])
-    assert np.array_equal(np.array(st[9:]), base["q"][-1, k])
-
-
-def test_simulate_free_validation():
-    m, inertia, tau, tau_r, D, D_r = sphere()
-    with pytest.raises(ValueError, match="mu"):
-        simulate_free(np.zeros((1, 3)), A, m, inertia, -1.0, KT, tau, 1)
-    with pytest.raises(ValueError, match="a must"):
-        simulate_free(np.zeros((1, 3)), 0.0, m, inertia, MU, KT, tau, 1)
-    with pytest.raises(ValueError, match="n_steps"):
-        simulate_free(np.zeros((1, 3)), A, m, inertia, MU, KT, tau, -1)

@@ -1,0 +1,207 @@
+"""Tests of cfpd_foam.drivers: the two drivers, the kernel builds, the patch handlers, and
+the engine paths that only the drivers exercise (exact-scheme rotational noise).
+
+Each test runs the production kernels (``drivers.advance`` / ``advance_particles``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cfpd_foam.drivers import advance, advance_particles, pack_terms, setup_run
+from cfpd_foam.drivers.build import KernelSpec, assembly_source, kernels_for, spec_for
+from cfpd_foam.drivers.kernels import STAT_REBOUNDS
+from cfpd_foam.flow import build_flow
+from cfpd_foam.integrators import SCHEME_EXACT, SCHEME_OVERDAMPED
+from cfpd_foam.mesh import locate
+from cfpd_foam.meshgen import box_mesh
+from cfpd_foam.particles import (
+    ACTIVE,
+    DEPOSIT,
+    DEPOSITED,
+    ESCAPE,
+    ESCAPED,
+    REBOUND,
+    REFLECT,
+    make_particles,
+)
+from cfpd_foam.physics.parts import RunContext
+
+KT = 1.380649e-23 * 300.0
+MU = 1e-3
+RHO = 1000.0
+SIDE = 40e-6
+# box patches in order: xmin, xmax, ymin, ymax, zmin, zmax (meshgen.BOX_PATCHES)
+
+
+def _shear_box(gdot=200.0, n=(4, 4, 4), side=SIDE, mu=MU):
+    mesh = box_mesh(n, (0, 0, 0), (side, side, side))
+    G = np.zeros((3, 3))
+    G[0, 2] = gdot                       # U = (gdot z, 0, 0)
+    P = mesh.points.shape[0]
+    U = mesh.points @ G.T
+    return mesh, build_flow(mesh, U, np.broadcast_to(G, (P, 3, 3)).copy(), RHO, mu)
+
+
+def _particles(mesh, n, a, rho_p, seed, side=SIDE):
+    rng = np.random.default_rng(seed)
+    r = side * (0.15 + 0.7 * rng.random((n, 3)))
+    return make_particles(r, a, rho_p, locate(mesh, r), seed=seed)
+
+
+def _state(p):
+    return {k: getattr(p, k).copy() for k in ("r", "v", "omega", "q", "cell", "fate", "patch",
+                                               "t_fate", "rng")}
+
+
+@pytest.mark.parametrize("lift", [False, True])
+def test_fused_and_lockstep_are_bit_identical(lift):
+    """Brownian spheres (exact and overdamped schemes mixed) with gravity (and the lift) in
+    shear, in a box whose walls deposit, rebound, reflect and let escape: the same bits from
+    both drivers, including fates, fate times and counters, over calls of several steps."""
+    mesh, flow = _shear_box()
+    action = np.array([ESCAPE, REFLECT, REBOUND, REBOUND, DEPOSIT, REBOUND], np.int8)
+    en = np.array([1.0, 1.0, 0.7, 0.9, 1.0, 0.5])
+    et = np.array([1.0, 1.0, 0.3, -0.5, 1.0, 1.0])
+    ctx = RunContext(RHO, MU, (0.0, 0.0, -9.81), 300.0)
+    enabled = {"gravity": {}, **({"saffmanMeiLift": {"mei": True}} if lift else {})}
+    results = []
+    for driver in ("fused", "lockstep"):
+        p = _particles(mesh, 600, 1.5e-6, 2500.0, seed=4)
+        tau = p.m / (6 * math.pi * MU * p.a)
+        scheme = np.where(np.arange(p.n) % 3 == 0, SCHEME_OVERDAMPED, SCHEME_EXACT)
+        setup = setup_run(mesh, p, dt=20 * tau[0], mu=MU, rho_f=RHO, kT=KT * 1e3,
+                          scheme=scheme.astype(np.int8), terms=pack_terms(enabled, ctx),
+                          patch_action=action, patch_en=en, patch_et=et, driver=driver)
+        for k in range(4):
+            advance(mesh, flow, p, setup, 50, k * 50 * setup.dt)
+        results.append((_state(p), setup.stats.copy()))
+    (a, sa), (b, sb) = results
+    for key in a:
+        assert np.array_equal(a[key], b[key], equal_nan=True), key
+    assert np.array_equal(sa, sb)
+    fates = np.bincount(a["fate"], minlength=3)
+    # every kind of event happened, so the comparison covers every handler
+    assert fates[DEPOSITED] > 0 and fates[ESCAPED] > 0 and fates[ACTIVE] > 0
+    assert sa[:, STAT_REBOUNDS].sum() > 100
+
+
+def test_kernel_builds_are_per_term_set_and_reused():
+    """One generated module per set of terms, loaded again (not rebuilt) for the same set;
+    the assembly calls each term once on its slice of the packed parameters."""
+    s1 = KernelSpec(("gravity",), (3,))
+    assert kernels_for(s1) is kernels_for(KernelSpec(("gravity",), (3,)))
+    s2 = KernelSpec(("gravity", "saffmanMeiLift"), (3, 1))
+    assert kernels_for(s2) is not kernels_for(s1)
+    src = assembly_source(s2)
+    assert "par[0:3]" in src and "par[3:4]" in src and "NEEDS_GRAD = True" in src
+    assert "NEEDS_GRAD = False" in assembly_source(s1)
+    assert spec_for({"gravity": np.zeros(3)}) == s1
+    assert kernels_for(KernelSpec((), ())).advance_fused is not None
+
+
+def test_patch_handlers_on_aimed_particles():
+    """One particle per handler, aimed at the zmax face from 2 um below it, moving 5 um
+    in one step (exact scheme with tau_p = 1000 s: ballistic, v dt to 1e-9): escape stops
+    at the crossing point with t_fate at the crossing; deposit leaves the sphere touching
+    the face; rebound and reflect mirror the rest of the step (centre at zmax - 3 um) and reverse v_z (times e_n for rebound)."""
+    side = SIDE
+    mesh = box_mesh((4, 4, 4), (0, 0, 0), (side, side, side))
+    P = mesh.points.shape[0]
+    flow = build_flow(mesh, np.zeros((P, 3)), np.zeros((P, 3, 3)), RHO, MU)
+    r = (20e-6, 20e-6, side - 2e-6)
+    v = (0.0, 0.0, 5.0)                     # 5 um per 1 us step
+    tau = 1e3   # a huge relaxation time: the exact scheme moves ballistically, v dt
+    for action, en in ((ESCAPE, 1.0), (DEPOSIT, 1.0), (REBOUND, 0.5), (REFLECT, 1.0)):
+        p = make_particles(np.array([r]), 1e-7, 1000.0, locate(mesh, np.array([r])))
+        p.m[:] = tau * 6 * math.pi * MU * p.a
+        p.inertia[:] = 0.4 * p.m * p.a**2
+        p.v[0] = v
+        npatch = len(mesh.patch_names)
+        st = advance_particles(mesh, flow, p, dt=1e-6, n_steps=1,
+                               scheme=np.array([SCHEME_EXACT], np.int8),
+                               patch_action=np.full(npatch, action, np.int8),
+                               patch_en=np.full(npatch, en), patch_et=np.ones(npatch),
+                               rotation=False, faxen=False)
+        if action == ESCAPE:
+            assert p.fate[0] == ESCAPED and p.patch[0] == 5
+            assert p.r[0, 2] == pytest.approx(side, abs=1e-12)
+            assert p.t_fate[0] == pytest.approx(0.4e-6, rel=1e-6)
+        elif action == DEPOSIT:
+            assert p.fate[0] == DEPOSITED and p.patch[0] == 5
+            assert p.r[0, 2] == pytest.approx(side - 1e-7, abs=1e-12)
+        else:
+            assert p.fate[0] == ACTIVE
+            assert p.r[0, 2] == pytest.approx(side - 3e-6, abs=1e-11)
+            assert p.v[0, 2] == pytest.approx(-en * 5.0, rel=1e-6)
+            assert st.stats[0, STAT_REBOUNDS] == 1
+
+
+def test_reflect_is_not_a_wall_for_finite_spheres():
+    """A sphere whose surface overlaps a reflect patch (inflow) is not collected or pushed:
+    only its centre's crossing is reflected; a deposit wall collects the same sphere."""
+    mesh = box_mesh((4, 4, 4), (0, 0, 0), (SIDE, SIDE, SIDE))
+    P = mesh.points.shape[0]
+    flow = build_flow(mesh, np.zeros((P, 3)), np.zeros((P, 3, 3)), RHO, MU)
+    r = np.array([[20e-6, 20e-6, SIDE - 1e-6]])      # 1 um from zmax, a = 3 um
+    for action, fate in ((REFLECT, ACTIVE), (DEPOSIT, DEPOSITED)):
+        p = make_particles(r, 3e-6, 1000.0, locate(mesh, r))
+        advance_particles(mesh, flow, p, dt=1e-9, n_steps=1, rotation=False,
+                          patch_action=np.full(6, action, np.int8))
+        assert p.fate[0] == fate
+
+
+def test_exact_scheme_rotational_noise():
+    """Inertia resolved in rotation (exact scheme, dt = tau_r / 5): <omega^2> = kT / I per
+    component at equilibrium, and the body-axis correlation
+    <cos theta(t)> = exp(-2 D_r [t - tau_r (1 - e^{-t/tau_r})]) (the OU angular MSD; the
+    Gaussian-angle error is O((D_r tau_r)^2) = 1e-3).
+
+    A 10 nm, 1e4 kg/m^3 sphere in a gas-like mu = 1.8e-5 Pa s: D_r tau_r = 0.034, so
+    D_r t reaches 0.5 in 15 tau_r.  N = 20000: the variance of omega_x^2 / (kT/I) is 2, so
+    the mean over 3N components has std sqrt(2/(3N)) = 0.58 % (5 sigma 2.9 %); cos theta
+    has variance <= 1/2, std of the mean <= 0.005 (5 sigma 0.025).
+    """
+    mu = 1.8e-5
+    side = 1e-6
+    mesh, flow = _shear_box(gdot=0.0, side=side, mu=mu)
+    n = 20000
+    a, rho_p = 1e-8, 1e4
+    r = np.full((n, 3), side / 2)
+    p = make_particles(r, a, rho_p, locate(mesh, r), seed=9)
+    tau_r = p.inertia[0] / (8 * math.pi * mu * a**3)
+    D_r = KT / (8 * math.pi * mu * a**3)
+    dt = tau_r / 5
+    setup = setup_run(mesh, p, dt=dt, mu=mu, rho_f=1.2, kT=KT,
+                      scheme=np.full(n, SCHEME_EXACT, np.int8), rotation=True,
+                      patch_action=np.full(6, REBOUND, np.int8))
+    # equilibrate the spin (10 tau_r) before measuring <omega^2>
+    advance(mesh, flow, p, setup, 50, 0.0)
+    w2 = np.mean(p.omega**2) / (KT / p.inertia[0])
+    assert w2 == pytest.approx(1.0, abs=5 * math.sqrt(2 / (3 * n)))
+    q0 = p.q.copy()
+    done = 0
+    for steps in (25, 50, 75):
+        advance(mesh, flow, p, setup, steps - done, (50 + done) * dt)
+        done = steps
+        t = steps * dt
+        # cos of the angle between the body z axis (lab frame) at t and at the start
+        c = np.sum(_axis(q0) * _axis(p.q), axis=1).mean()
+        expect = math.exp(-2 * D_r * (t - tau_r * (1 - math.exp(-t / tau_r))))
+        assert c == pytest.approx(expect, abs=0.025), (steps, c, expect)
+
+
+def _axis(q):
+    """(N, 3) lab-frame body z axis R(q) e_z of (N, 4) unit quaternions (w, x, y, z)."""
+    w, x, y, z = q.T
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+
+
+def test_setup_rejects_unknown_driver():
+    mesh, _ = _shear_box()
+    p = _particles(mesh, 2, 1e-6, 1000.0, seed=1)
+    with pytest.raises(ValueError, match="driver"):
+        setup_run(mesh, p, dt=1e-3, mu=MU, rho_f=RHO, driver="parallel")
