@@ -436,8 +436,31 @@ output
     maxTrackParticles 10000;
 }
 
+driver          auto;       // auto | fused | lockstep (all particles one step at a time)
+
+@FORCES@
 // ************************************************************************* //
 """
+
+
+def _forces_example() -> str:
+    """The ``forces`` sub-dictionary of the example, from the registered terms."""
+    lines = ["forces                      // force and torque terms Q^p (Eq. 8)", "{"]
+    for name, term in force_terms().items():
+        lines.append(f"    {name}")
+        lines.append("    {")
+        on = "true" if term.default_on else "false"
+        lines.append(f"        enabled     {on};{' ' * max(1, 8 - len(on))}// {term.help}")
+        for p in term.params:
+            unit = f" [{p.unit}]" if p.unit else ""
+            lines.append(f"        {p.name:<11s} {p.default};{' ' * max(1, 8 - len(p.default))}"
+                         f"//{unit} {p.help}")
+        lines.append("    }")
+    lines += ["}", ""]
+    return "\n".join(lines)
+
+
+EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace("@FORCES@\n", _forces_example())
 
 
 # --------------------------------------------------------------------------------------

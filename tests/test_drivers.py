@@ -37,10 +37,10 @@ SIDE = 40e-6
 # box patches in order: xmin, xmax, ymin, ymax, zmin, zmax (meshgen.BOX_PATCHES)
 
 
-def _shear_box(gdot=200.0, n=(4, 4, 4), side=SIDE, mu=MU):
+def _shear_box(gdot=-200.0, n=(4, 4, 4), side=SIDE, mu=MU):
     mesh = box_mesh(n, (0, 0, 0), (side, side, side))
     G = np.zeros((3, 3))
-    G[0, 2] = gdot                       # U = (gdot z, 0, 0)
+    G[0, 2] = gdot                       # U = (gdot z, 0, 0): toward xmin for gdot < 0
     P = mesh.points.shape[0]
     U = mesh.points @ G.T
     return mesh, build_flow(mesh, U, np.broadcast_to(G, (P, 3, 3)).copy(), RHO, mu)
@@ -73,7 +73,8 @@ def test_fused_and_lockstep_are_bit_identical(lift):
         p = _particles(mesh, 600, 1.5e-6, 2500.0, seed=4)
         tau = p.m / (6 * math.pi * MU * p.a)
         scheme = np.where(np.arange(p.n) % 3 == 0, SCHEME_OVERDAMPED, SCHEME_EXACT)
-        setup = setup_run(mesh, p, dt=20 * tau[0], mu=MU, rho_f=RHO, kT=KT * 1e3,
+        # kT x 1e5: D = 1.5e-8 m^2/s, so that the spheres reach every wall in 5 ms
+        setup = setup_run(mesh, p, dt=20 * tau[0], mu=MU, rho_f=RHO, kT=KT * 1e5,
                           scheme=scheme.astype(np.int8), terms=pack_terms(enabled, ctx),
                           patch_action=action, patch_en=en, patch_et=et, driver=driver)
         for k in range(4):
@@ -107,7 +108,8 @@ def test_patch_handlers_on_aimed_particles():
     """One particle per handler, aimed at the zmax face from 2 um below it, moving 5 um
     in one step (exact scheme with tau_p = 1000 s: ballistic, v dt to 1e-9): escape stops
     at the crossing point with t_fate at the crossing; deposit leaves the sphere touching
-    the face; rebound and reflect mirror the rest of the step (centre at zmax - 3 um) and reverse v_z (times e_n for rebound)."""
+    the face; rebound and reflect mirror the rest of the step (centre at zmax - 3 um) and
+    reverse v_z (times e_n for rebound)."""
     side = SIDE
     mesh = box_mesh((4, 4, 4), (0, 0, 0), (side, side, side))
     P = mesh.points.shape[0]
@@ -205,3 +207,42 @@ def test_setup_rejects_unknown_driver():
     p = _particles(mesh, 2, 1e-6, 1000.0, seed=1)
     with pytest.raises(ValueError, match="driver"):
         setup_run(mesh, p, dt=1e-3, mu=MU, rho_f=RHO, driver="parallel")
+
+
+@pytest.mark.slow
+def test_faxen_velocity_in_poiseuille_flow(pipe_loaded):
+    """A force-free sphere in the bundled pipe's Poiseuille flow moves at the Faxen velocity
+    U + a^2 lap U / 6 = U_c (1 - r^2/R^2 - (2/3) a^2/R^2) (exact for a sphere in a
+    quadratic flow), not at U.
+
+    a = 0.15 mm = 0.3 R: the Faxen term is 6 % of the centre speed U_c, above the coarse
+    mesh's interpolation error of U (2.6 % rms).  N = 2000 spheres at r < R - a - 0.05 mm,
+    x in [3, 8] mm (developed), one overdamped step (v = the drift velocity).  Checks: the
+    mean of v_x(faxen) - v_x(no faxen) is -(2/3) U_c (a/R)^2 within 20 % (lap U is the
+    derivative of the interpolated grad U, constant per tet: its per-tet error averages
+    over the N samples, its bias from the mesh is what remains), and the rms error against
+    the Faxen velocity is smaller with the term than without it.
+    """
+    lc = pipe_loaded
+    R, Uc, a = 0.5e-3, 2e-3, 0.15e-3
+    rng = np.random.default_rng(21)
+    n = 2000
+    x = rng.uniform(3e-3, 8e-3, n)
+    rr = (R - a - 0.05e-3) * np.sqrt(rng.random(n))
+    th = rng.uniform(0, 2 * np.pi, n)
+    pts = np.column_stack([x, rr * np.cos(th), rr * np.sin(th)])
+    flow = lc.flow(RHO, MU)
+    vx = {}
+    for faxen in (True, False):
+        p = make_particles(pts, a, RHO, locate(lc.mesh, pts), seed=1)
+        advance_particles(lc.mesh, flow, p, dt=1e-6, n_steps=1, faxen=faxen, rotation=False,
+                          scheme=np.full(n, SCHEME_OVERDAMPED, np.int8))
+        assert np.all(p.fate == ACTIVE)
+        vx[faxen] = p.v[:, 0]
+    term = -(2 / 3) * Uc * (a / R) ** 2
+    diff = vx[True] - vx[False]
+    assert diff.mean() == pytest.approx(term, rel=0.2)
+    u_faxen = Uc * (1 - rr**2 / R**2) + term
+    rms_on = np.sqrt(np.mean((vx[True] - u_faxen) ** 2))
+    rms_off = np.sqrt(np.mean((vx[False] - u_faxen) ** 2))
+    assert rms_on < 0.6 * rms_off, (rms_on / Uc, rms_off / Uc)

@@ -9,8 +9,9 @@ import numba as nb
 import numpy as np
 import pytest
 
-from cfpd_foam.config import _Bad, _parse_override_value
+from cfpd_foam.config import _parse_override_value
 from cfpd_foam.physics.parts import NEEDS, ForceTerm, RunContext, force_terms
+from cfpd_foam.settings_types import Bad as _Bad
 
 force_terms()  # registers the bundled terms
 LIFT = ForceTerm.registry["saffmanMeiLift"]
@@ -282,3 +283,46 @@ def test_param_default_parses():
 def test_param_bad_value_raises(bad):
     with pytest.raises(_Bad, match="true or false"):
         LIFT.params[0].parse(_parse_override_value(bad) if isinstance(bad, str) else bad)
+
+
+@pytest.mark.slow
+def test_lateral_migration_in_the_channel(channel_case):
+    """Saffman-Mei lift in the bundled channel (laminar duct flow, mean 1 mm/s): 50 um
+    spheres of 1500 kg/m^3 at mid-width y = W/2 (where dU/dy = 0), z = 0.25 mm, gravity
+    along the flow axis so that the slip is along the flow (a vertical channel).
+
+    Rising against gravity (g = -x) they lag the fluid, and the lift pushes them toward the
+    faster fluid, the centreline (+z); sinking with gravity (g = +x) they lead it and are
+    pushed toward the floor (-z).  Estimate from the formula integrated along the duct
+    profile (v_lift = 0.1714 d v_s sqrt(|dU/dz| / nu), v_s = 6.8e-4 m/s): |dz| = 11 um/s,
+    about 33 um in the 3 s run (before the faster, sinking spheres reach the outlet).  The
+    same run with the lift off (same seed, no noise) moves nothing in z but the mesh's
+    interpolation error, which the difference removes.  Tolerance: 20 to 65 um (-40 % /
+    +100 %, for the coarse mesh's grad U and the estimate's use of the analytic profile),
+    with opposite signs.  N = 100, deterministic.
+    """
+    from cfpd_foam.config import load_config
+    from cfpd_foam.foam import load_case
+    from cfpd_foam.simulate import prepare, run
+
+    lc = load_case(channel_case)
+    dz = {}
+    for gx in (-9.81, 9.81):
+        z = {}
+        for lift in ("false", "true"):
+            cfg = load_config(channel_case, {
+                "model": "inertial", "nParticles": "100", "deltaT": "1e-3",
+                "endTime": "3", "gravity": f"({gx} 0 0)", "particle.diameter": "50e-6",
+                "particle.density": "1500", "injection.type": "box",
+                "injection.min": "(2e-3 0.45e-3 0.24e-3)",
+                "injection.max": "(2.1e-3 0.55e-3 0.26e-3)",
+                "forces.saffmanMeiLift.enabled": lift, "seed": "3"})
+            job = prepare(cfg, lc)
+            z0 = job.particles.r[:, 2].copy()
+            run(job)
+            p = job.particles
+            assert np.all(p.fate == 0), np.bincount(p.fate)
+            z[lift] = p.r[:, 2] - z0
+        dz[gx] = float(np.mean(z["true"] - z["false"]))
+    assert 20e-6 < dz[-9.81] < 65e-6, dz
+    assert -65e-6 < dz[9.81] < -20e-6, dz

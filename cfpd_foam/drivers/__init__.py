@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ..integrators.ou import SCHEME_EXACT
+from ..integrators.ou import SCHEME_EXACT, SCHEME_TRACER
 from ..mesh import wall_candidates, wall_face_bounds
 from ..particles import SOLID_SPHERE_J, ParticleSet
 from ..patches import contact_mask, patch_interactions
@@ -64,7 +64,11 @@ class RunSetup:
     spec: KernelSpec = field(init=False)
 
     def __post_init__(self) -> None:
-        self.spec = spec_for(self.terms)
+        tracer = self.scheme == SCHEME_TRACER
+        if tracer.any() and not tracer.all():
+            raise ValueError("a run moves either tracers (scheme tracer) or finite particles, "
+                             "not both")
+        self.spec = spec_for(self.terms, bool(tracer.any()), self.rotation)
 
     def counters(self) -> dict[str, int]:
         """Totals of the engine counters, by name (``kernels.STAT_NAMES``)."""

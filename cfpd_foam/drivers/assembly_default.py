@@ -9,6 +9,8 @@ import numba as nb
 from cfpd_foam.physics.forces.gravity import gravity_buoyancy as _term0
 
 NEEDS_GRAD = False
+TRACER_RUN = False
+ROTATION = True
 
 
 @nb.njit(cache=True, inline="always")

@@ -21,10 +21,12 @@ interactions and collisions need.  Both call the same two phase functions with t
 per-particle random streams, so for non-interacting particles they give bit-identical
 results.
 
-This file is compiled once per *kernel spec* (the set of force terms of a run):
-``drivers.build`` writes a copy in which the import marked ASSEMBLY is replaced by the
-run's ``local_forces``, so that numba inlines the terms and caches the result per spec.
-Imported as it is, it carries the default assembly (gravity only).
+This file is compiled once per *kernel spec* (the set of force terms of a run, whether it
+moves tracers or finite particles, whether rotation is on): ``drivers.build`` writes a
+copy in which the import marked ASSEMBLY is replaced by the run's ``local_forces`` and
+those switches as constants, so that numba inlines the terms, compiles only the paths the
+run takes, and caches the result per spec.  Imported as it is, it carries the default
+assembly (gravity, finite particles, rotation).
 """
 
 from __future__ import annotations
@@ -34,7 +36,15 @@ import math
 import numba as nb
 import numpy as np
 
-from cfpd_foam.drivers.assembly_default import NEEDS_GRAD, local_forces  # ASSEMBLY
+# ASSEMBLY BEGIN (drivers.build replaces this import by the run's assembly)
+from cfpd_foam.drivers.assembly_default import (
+    NEEDS_GRAD,
+    ROTATION,
+    TRACER_RUN,
+    local_forces,
+)
+
+# ASSEMBLY END
 from cfpd_foam.flow import gradient_at, velocity_at
 from cfpd_foam.integrators.ou import (
     SCHEME_EXACT,
@@ -146,8 +156,8 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
     """
     geo, neighbours, tets = M[0], M[1], M[2]
     uvt, ovt, lapU, G_vert = F
-    rho_f, mu, dt, faxen, rotation = R[0], R[1], R[2], R[3], R[4]
-    if sch == SCHEME_TRACER:
+    rho_f, mu, dt, faxen = R[0], R[1], R[2], R[3]
+    if TRACER_RUN:
         ux, uy, uz = rk4_velocity(geo, neighbours, uvt, c, rx, ry, rz, l1, l2, l3, dt)
         return ux, uy, uz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     ux, uy, uz = velocity_at(uvt, c, l1, l2, l3)
@@ -162,7 +172,7 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
         ux += fa * lapU[c, 0]
         uy += fa * lapU[c, 1]
         uz += fa * lapU[c, 2]
-    if rotation:
+    if ROTATION:
         ox, oy, oz = velocity_at(ovt, c, l1, l2, l3)
     else:
         ox = oy = oz = 0.0
@@ -171,15 +181,12 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
 
 @nb.njit(cache=True, inline="always")
 def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-                       quat, gap, st_rng, a, sch, t_now, out):
+                       quat, gap, st_rng, a, sch, t_now):
     """Phase 2 of a step of particle i: update, walk, boundaries, wall contact.
 
     smp = (U_f (3), Omega (3), F (3), T (3)) as from ``sample_and_forces`` with F, T
     [N, N m] the total forces and torques (local terms + interactions); lam = (l0..l3)
-    the barycentrics in tet c; quat = (q0..q3); B the patch table tuple; out = (fate,
-    patch, t_fate, stats) arrays.  Writes fate / patch / t_fate / stats[i]
-    when the particle deposits or escapes (or a walk fails); returns the new state
-    (c, l0..l3, r, v, omega, q, gap, rng state).
+    the barycentrics in tet c; quat = (q0..q3); B the patch table tuple.
 
     Wall contact uses a skin: ``gap`` is a lower bound of the particle's distance to the
     nearest wall minus its radius, reduced by each displacement; the nearest wall face is
@@ -188,13 +195,18 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
     (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
      wall_idx) = M
     patch_action, patch_en, patch_et = B
-    dt, rotation, J, wall_reach = R[2], R[4], R[5], R[6]
-    fate, patch, t_fate, stats = out
+    dt, J, wall_reach = R[2], R[5], R[6]
     ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = smp
+    fate = ACTIVE
+    fpatch = -1
+    tf = math.nan
+    n_reb = 0
+    n_retry = 0
+    n_rej = 0
     l0, l1, l2, l3 = lam
     q0, q1, q2, q3 = quat
     ox0, oy0, oz0 = rx, ry, rz
-    if sch == SCHEME_TRACER:
+    if TRACER_RUN:
         vx, vy, vz = ux, uy, uz
         dx, dy, dz = vx * dt, vy * dt, vz * dt
     else:
@@ -204,7 +216,7 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
             gx, gy, gz, vx, vy, vz, dt, coef[i, C_E1], coef[i, C_F1], coef[i, C_SRR],
             coef[i, C_SVR], coef[i, C_SVV], coef[i, C_SOD], sch == SCHEME_OVERDAMPED,
             coef[i, C_NOISE] != 0.0, st_rng)
-        if rotation:
+        if ROTATION:
             beta_r = coef[i, C_BETA_R]
             thx, thy, thz, wx, wy, wz, st_rng = ou_step(
                 ox + tx / beta_r, oy + ty / beta_r, oz + tz / beta_r, wx, wy, wz, dt,
@@ -233,7 +245,7 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
         if st != WALK_INSIDE and st != WALK_BOUNDARY:
             # degenerate walk (cycling around an edge): continue from the tet it reached,
             # which starts the face sequence elsewhere
-            stats[i, STAT_WALK_RETRY] += 1
+            n_retry += 1
             crossings += nc
             st, c2, bf, tc, nc = walk(geo, neighbours, c2, rx, ry, rz, x1, y1, z1,
                                       4 * MAX_WALK)
@@ -244,7 +256,7 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
             done = True
             break
         if st != WALK_BOUNDARY:
-            stats[i, STAT_REJECTED] += 1   # keep the old position
+            n_rej += 1   # keep the old position
             done = True
             break
         p = bface_patch[bf]
@@ -253,32 +265,31 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
             tc, bface_normal[bf, 0], bface_normal[bf, 1], bface_normal[bf, 2],
             vx, vy, vz, wx, wy, wz)
         if hit == CROSS_ESCAPED:
-            fate[i] = ESCAPED
-            patch[i] = p
-            t_fate[i] = t_now + tc * dt
+            fate = ESCAPED
+            fpatch = p
+            tf = t_now + tc * dt
             rx, ry, rz = px, py, pz
             c = c2
             done = True
             break
         if hit == CROSS_DEPOSITED:
-            fate[i] = DEPOSITED
-            patch[i] = p
-            t_fate[i] = t_now + tc * dt
+            fate = DEPOSITED
+            fpatch = p
+            tf = t_now + tc * dt
             cx, cy, cz = rx + tc * (x1 - rx), ry + tc * (y1 - ry), rz + tc * (z1 - rz)
             st, c, bf, tc, nc = walk(geo, neighbours, c2, cx, cy, cz, px, py, pz, MAX_WALK)
             rx, ry, rz = px, py, pz
             done = True
             break
         if hit == CROSS_CONTINUE:
-            stats[i, STAT_REBOUNDS] += 1
+            n_reb += 1
             rx, ry, rz = px, py, pz
             c = c2
     if not done:
-        stats[i, STAT_REJECTED] += 1
-    stats[i, STAT_CROSSINGS] += crossings
-    if fate[i] != ACTIVE:
-        return c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, \
-            st_rng
+        n_rej += 1
+    if fate != ACTIVE:
+        return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap,
+                st_rng, fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
     if not stayed:
         # walked (or bounced) into another tet: barycentrics there
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
@@ -300,17 +311,18 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
                         geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal,
                         bface_patch, patch_action, patch_en, patch_et, c, rx, ry, rz,
                         vx, vy, vz, wx, wy, wz, a, J, sch)
-                    stats[i, STAT_REBOUNDS] += nreb
+                    n_reb += nreb
                     if res == CONTACT_DEPOSITED:
-                        fate[i] = DEPOSITED
-                        patch[i] = p
-                        t_fate[i] = t_now + dt
+                        fate = DEPOSITED
+                        fpatch = p
+                        tf = t_now + dt
                     elif res == CONTACT_REJECTED:
-                        stats[i, STAT_REJECTED] += 1
+                        n_rej += 1
                     if nreb > 0:
                         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
                     gap = -1.0 if d < 0.0 else min(d, wall_reach) - a
-    return c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, st_rng
+    return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, st_rng,
+            fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -329,7 +341,6 @@ def advance_fused(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fa
     """
     geo = M[0]
     dt = R[2]
-    out = (fate, patch, t_fate, stats)
     for k in nb.prange(r.shape[0]):
         i = order[k]
         if fate[i] != ACTIVE:
@@ -343,6 +354,7 @@ def advance_fused(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fa
         g = gap[i]
         st_rng = rng[i]
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+        n_cross = n_reb = n_retry = n_rej = 0
         for s in range(n_steps):
             ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
                 M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
@@ -351,11 +363,22 @@ def advance_fused(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fa
             smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
                    ty + 0.0, tz + 0.0)
             (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-             st_rng) = integrate_and_move(
+             st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
                 M, B, R, coef, i, smp, c, (l0, l1, l2, l3), rx, ry, rz, vx, vy, vz,
-                wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt, out)
-            if fate[i] != ACTIVE:
+                wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt)
+            n_cross += dc
+            n_reb += dr
+            n_retry += dw
+            n_rej += dj
+            if f_new != ACTIVE:
+                fate[i] = f_new
+                patch[i] = f_patch
+                t_fate[i] = f_t
                 break
+        stats[i, STAT_CROSSINGS] += n_cross
+        stats[i, STAT_REBOUNDS] += n_reb
+        stats[i, STAT_WALK_RETRY] += n_retry
+        stats[i, STAT_REJECTED] += n_rej
         rng[i] = st_rng
         gap[i] = g
         r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
@@ -384,10 +407,9 @@ def _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme,
 
 
 @nb.njit(cache=True, parallel=True)
-def _lockstep_move(M, B, R, coef, sampled, interaction, state, t_now, order, out):
+def _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
+                   scheme, t_now, order, fate, patch, t_fate, stats):
     geo = M[0]
-    r, v, omega, q, cell, rng, gap, a, scheme = state
-    fate = out[0]
     for k in nb.prange(r.shape[0]):
         i = order[k]
         if fate[i] != ACTIVE:
@@ -399,11 +421,18 @@ def _lockstep_move(M, B, R, coef, sampled, interaction, state, t_now, order, out
         smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
                s[9] + f[3], s[10] + f[4], s[11] + f[5])
         (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-         st_rng) = integrate_and_move(
+         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
             M, B, R, coef, i, smp, c, (l0, l1, l2, l3), r[i, 0], r[i, 1], r[i, 2],
             v[i, 0], v[i, 1], v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
-            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now,
-            out)
+            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now)
+        if f_new != ACTIVE:
+            fate[i] = f_new
+            patch[i] = f_patch
+            t_fate[i] = f_t
+        stats[i, STAT_CROSSINGS] += dc
+        stats[i, STAT_REBOUNDS] += dr
+        stats[i, STAT_WALK_RETRY] += dw
+        stats[i, STAT_REJECTED] += dj
         rng[i] = st_rng
         gap[i] = g
         r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
@@ -425,12 +454,11 @@ def advance_lockstep(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t
     in this build).
     """
     dt = R[2]
-    out = (fate, patch, t_fate, stats)
-    state = (r, v, omega, q, cell, rng, gap, a, scheme)
     for s in range(n_steps):
         _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
                          sampled)
-        _lockstep_move(M, B, R, coef, sampled, interaction, state, t0 + s * dt, order, out)
+        _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
+                       scheme, t0 + s * dt, order, fate, patch, t_fate, stats)
 
 
 @nb.njit(cache=True)
