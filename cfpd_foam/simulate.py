@@ -1,8 +1,9 @@
-"""Set up and run a tracking job: particles, forces, schemes, the stepping loop.
+"""Set up and run a tracking job: particles, force terms, schemes, the stepping loop.
 
-``prepare`` turns a TrackConfig and a loaded case into everything the kernel needs;
-``run`` advances it to the end time, calling ``on_output`` at every write time.
-Python only loops over output intervals; each interval is one kernel call.
+``prepare`` turns a TrackConfig and a loaded case into the particles and the drivers' run
+setup (``drivers.setup_run``); ``run`` advances it to the end time, calling ``on_output``
+at every write time.  Python only loops over output intervals; each interval is one
+driver call.
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ def _wall_lists(case: LoadedCase, wall_mask: np.ndarray, reach: float
 
 
 def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
-    """Inject the particles and precompute forces, schemes and wall lists.
+    """Inject the particles; resolve the patch actions, schemes, force terms and wall
+    lists into the drivers' run setup.
 
     Args:
         cfg: validated settings (``config.load_config``).

@@ -2,7 +2,7 @@
 
 The coefficients and quaternion helpers are tested directly; every statistical and
 dynamical test drives the engine itself (``cfpd_foam.drivers``) through ``engine_free``:
-particles far from the walls of a 2 m box whose vertex fields are a uniform or linear
+particles far from the walls of a 2 mm box whose vertex fields are a uniform or linear
 flow (interpolated exactly), so that the update that runs is the update that is tested.
 
 Units SI.  Reference particle: a = 0.5 um, rho = 1000 kg/m^3 in water
@@ -206,7 +206,10 @@ _BOX = {}
 def _box(U0, G):
     key = (tuple(np.ravel(U0)), tuple(np.ravel(G)))
     if key not in _BOX:
-        mesh = box_mesh((3, 3, 3), (-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
+        # 2 mm, far beyond every displacement here, small enough that the linear vertex
+        # field interpolates to 1e-14 of U at the particles; the origin (where most tests
+        # start) lies inside a tet, not on the edges the 6-tet split shares
+        mesh = box_mesh((3, 3, 3), (-1.1e-3, -0.97e-3, -1.03e-3), (0.93e-3, 1.07e-3, 1.01e-3))
         P = mesh.points.shape[0]
         U = np.asarray(U0, float)[None, :] + mesh.points @ np.asarray(G, float).T
         _BOX[key] = mesh, build_flow(mesh, U, np.broadcast_to(G, (P, 3, 3)).copy(), RHO, MU)
@@ -217,7 +220,7 @@ def engine_free(r0, a, m, inertia, mu, kT, dt, n_steps, v0=None, omega0=None,
                 U0=(0.0, 0.0, 0.0), G=None, F=None, scheme="exact", seed=0,
                 record_every=None, driver="fused", rotation=True):
     """Spheres of radius a [m] and mass m [kg] (solid: inertia = 0.4 m a^2) at r0 (N, 3)
-    [m], moved by the engine for n_steps of dt [s] in the flow U = U0 + G x of a 2 m box
+    [m], moved by the engine for n_steps of dt [s] in the flow U = U0 + G x of a 2 mm box
     (walls never reached; mu must be MU).  F (3,) [N]: a constant force on each, applied
     as the gravity term with g = F / (m (1 - rho_f / rho_p)).  Returns the records
     {t, r, v, omega, q} every ``record_every`` steps (first and last always)."""
@@ -599,25 +602,31 @@ def test_deterministic_limit_is_exact(x):
     n = 4
     m, inertia, tau, tau_r, D, D_r = sphere(rho=3000.0)
     beta = 6 * math.pi * MU * A
-    U0 = rng.normal(size=3) * 1e-4
-    F = rng.normal(size=3) * 1e-13
+    # drift scaled so that the 200 steps stay well inside the box (|w| t <= 1e-6 m)
+    scale = 1.0 / max(1.0, x * tau * 200 * 1e-4 / 1e-6)
+    U0 = rng.normal(size=3) * 1e-4 * scale
+    F = rng.normal(size=3) * 1e-13 * scale
     v0 = rng.normal(size=(n, 3)) * 1e-3
     w0 = rng.normal(size=(n, 3)) * 10.0
-    r0 = rng.normal(size=(n, 3)) * 1e-6
+    r0 = np.zeros((n, 3))
     out = engine_free(r0, A, m, inertia, MU, 0.0, x * tau, 200, v0=v0, omega0=w0, U0=U0, F=F,
                       scheme="exact", record_every=20, seed=3)
     t = out["t"][:, None, None]
     w = U0 + F / beta
     v_ref = w + (v0 - w) * np.exp(-t / tau)
     r_ref = r0 + w * t - (v0 - w) * tau * np.expm1(-t / tau)
-    assert np.allclose(out["v"], v_ref, rtol=1e-12, atol=0)
+    # (rounding relative to the velocity scale: the interpolated U0 is U0 sum(xi) = U0 +- ulp)
+    assert np.allclose(out["v"], v_ref, rtol=1e-12, atol=1e-12 * np.abs(v_ref).max())
     assert np.allclose(out["r"] - r0, r_ref - r0, rtol=1e-12,
                        atol=1e-12 * np.abs(r_ref - r0).max())
     om_ref = w0 * np.exp(-t / tau_r)
     assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-300)
-    # a rigid-body rotation flow: Omega = (0, 0, 3) from G, constant
+    # a rigid-body rotation flow: Omega = (0, 0, 3) from G, constant.  The centre stays at
+    # the axis only while the explicit drift step is stable, Omega dt < 1 (dt <= 10 ms);
+    # beyond, the rounding of U at the axis grows by sqrt(1 + (Omega dt)^2) per step
     G = np.array([[0, -3.0, 0], [3.0, 0, 0], [0, 0, 0]])
-    out = engine_free(r0, A, m, inertia, MU, 0.0, x * tau, 50, omega0=w0, G=G, scheme="exact")
+    out = engine_free(r0, A, m, inertia, MU, 0.0, min(x * tau, 1e-2), 50, omega0=w0, G=G,
+                      scheme="exact")
     t = out["t"][:, None, None]
     om_ref = np.array([0, 0, 3.0]) + (w0 - [0, 0, 3.0]) * np.exp(-t / tau_r)
     assert np.allclose(out["omega"], om_ref, rtol=1e-12, atol=1e-12 * 10)
