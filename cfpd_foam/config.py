@@ -763,14 +763,15 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
 def _forces(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
             ) -> tuple[tuple[str, dict[str, Any]], ...]:
     """The enabled force terms of the run with their parameter values, in registry order.
-    A term that does not apply to the model is off; switching it on is an error."""
+    A term that does not apply to the model is off; switching on one that is off by
+    default is an error (a term on by default, like gravity, is simply not used)."""
     out = []
     for name, term in force_terms().items():
         key = f"forces.{name}.enabled"
         if not get(key):
             continue
         if model not in term.models:
-            if key in vals:
+            if key in vals and not term.default_on:
                 raise ConfigError(
                     f"{ctx.where(key)}: entry '{key}': the term {name} applies to model "
                     f"{' or '.join(term.models)}, not {model}. {ctx.fix(key)} Switch it off "

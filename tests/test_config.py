@@ -362,7 +362,7 @@ def test_patch_type_choices_are_the_patch_actions(case):
 
 
 def test_sections_come_from_the_schema():
-    assert C._SECTIONS == ("injection", "particle", "fluid", "output")
+    assert C._SECTIONS == ("injection", "particle", "fluid", "output", "forces")
     assert C._under("injection") == [e.key for e in C.SCHEMA if e.key.startswith("injection.")]
 
 
@@ -374,7 +374,6 @@ def test_nested_sections_are_read(case, monkeypatch):
     entry = C._e("forces.lift.coeff", "1", "", "test entry", number(0.0))
     entries = {**C._ENTRIES, entry.key: entry}
     monkeypatch.setattr(C, "_ENTRIES", entries)
-    monkeypatch.setattr(C, "_SECTIONS", (*C._SECTIONS, "forces"))
     track(case, "forces { lift { coeff 2; } }\n")
     load_config(case)  # read and validated (TrackConfig has no field for it yet)
     msg = error(case, "forces { lift { coeff -2; } }\n")
@@ -397,3 +396,44 @@ def test_main_prints(capsys):
     assert "deltaT" in capsys.readouterr().out
     C.main(["--example"])
     assert capsys.readouterr().out == C.EXAMPLE_TRACK_PROPERTIES
+
+
+# --------------------------------------------------------------------------- parts
+
+
+def test_readme_settings_table_is_the_schema():
+    """The README's settings table is the generated one (``config --markdown``): a part
+    that declares a parameter appears there once the table is regenerated, and this test
+    says so when it was not."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert C.format_schema(markdown=True).strip() in readme
+
+
+def test_force_terms_come_from_the_registry(case):
+    """Every registered term has its switch and parameters in the schema and the example;
+    the example file loads; switches and parameters parse, bad ones are clear errors."""
+    from cfpd_foam.physics.parts import force_terms
+
+    keys = {e.key for e in C.SCHEMA}
+    for name, term in force_terms().items():
+        assert f"forces.{name}.enabled" in keys
+        assert all(f"forces.{name}.{p.name}" in keys for p in term.params)
+        assert f"    {name}\n" in C.EXAMPLE_TRACK_PROPERTIES
+    (case / C.TRACK_PROPERTIES).write_text(C.EXAMPLE_TRACK_PROPERTIES)
+    cfg = load_config(case)
+    assert dict(cfg.forces) == {"gravity": {}}            # the defaults
+    assert cfg.driver == "auto"
+    cfg = load_config(case, {"forces.saffmanMeiLift.enabled": "true",
+                             "forces.saffmanMeiLift.mei": "false", "driver": "lockstep"})
+    assert dict(cfg.forces) == {"gravity": {}, "saffmanMeiLift": {"mei": False}}
+    assert cfg.driver == "lockstep"
+    msg = error(case, overrides={"forces.saffmanLift.enabled": "true"})
+    assert "forces.saffmanLift" in msg and "saffmanMeiLift" in msg
+    msg = error(case, overrides={"forces.saffmanMeiLift.mei": "maybe"})
+    assert "forces.saffmanMeiLift.mei" in msg and "true or false" in msg
+    msg = error(case, overrides={"model": "tracer", "forces.saffmanMeiLift.enabled": "on"})
+    assert "applies to model inertial or brownian, not tracer" in msg
+    # tracers simply have no force terms (gravity's default does not apply to them)
+    assert load_config(case, {"model": "tracer"}).forces == ()
+    msg = error(case, overrides={"driver": "parallel"})
+    assert "'driver'" in msg and "lockstep" in msg
