@@ -187,7 +187,7 @@ def test_brownian_particles_are_reflected_at_the_inlet(pipe_case, pipe_loaded):
             "particle.diameter": 2e-7, "fluid.mu": 1e-6, "fluid.rho": 1000, "seed": 3}
     inlet = pipe_loaded.mesh.patch_index("inlet")
     job = prepare(load_config(pipe_case, over), pipe_loaded)
-    assert job.patch_kind[inlet] == REFLECT
+    assert job.setup.patch_action[inlet] == REFLECT
     run(job)
     p = job.particles
     assert not np.any((p.fate == ESCAPED) & (p.patch == inlet))
