@@ -28,14 +28,14 @@ from ..mesh import (
 from .case import FoamCase, FoamCaseError, read_case, select_time
 from .derived_cache import cache_key, cached_arrays
 from .tets import tets_from_polymesh
-from .vertex_values import DIRICHLET_BCS, vertex_values
+from .vertex_values import DIRICHLET_BCS, vertex_gradients, vertex_values
 
 __all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values"]
 
 log = logging.getLogger(__name__)
 
 # bump when the vertex-value scheme changes, so cached fields are rebuilt
-FIELDS_VERSION = 3
+FIELDS_VERSION = 4
 
 
 @dataclass
@@ -170,20 +170,24 @@ def tetmesh_from_case(fc: FoamCase) -> TetMesh:
 def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
     """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``).
 
-    grad U is reconstructed first (linear weighted least squares); U then uses it and the
-    cell gradients for the curvature-corrected (trapezoidal Taylor) samples.
+    U: OpenFOAM's grad(U) is reconstructed at the vertices first (linear weighted least
+    squares), and U then uses it and the cell gradients for the curvature-corrected
+    (trapezoidal Taylor) samples.  grad U: a quadratic least-squares fit of those vertex
+    values of U, the cell values and the Dirichlet face values around each vertex
+    (``vertex_gradients``); OpenFOAM's grad(U) only serves the Taylor step of U.
     """
     # cell values in the TetMesh's tet order
     gcells = fc.gradU.cells.reshape(-1, 9)[mesh.tet_cell]
+    ucells = fc.U.cells[mesh.tet_cell]
     bcell = mesh.tet_cell[mesh.bface_tet]
     gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", mesh.bface_patch, bcell)
-    G = vertex_values(mesh.points, mesh.tets, gcells, mesh.bfaces, gvals, gdir, gpri)
+    G_foam = vertex_values(mesh.points, mesh.tets, gcells, mesh.bfaces, gvals, gdir, gpri)
     uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, bcell)
-    U = vertex_values(mesh.points, mesh.tets, fc.U.cells[mesh.tet_cell], mesh.bfaces, uvals,
-                      udir, upri,
+    U = vertex_values(mesh.points, mesh.tets, ucells, mesh.bfaces, uvals, udir, upri,
                       cell_grad=gcells.reshape(-1, 3, 3), bface_grad=gvals.reshape(-1, 3, 3),
-                      vert_grad=G.reshape(-1, 3, 3))
-    return U, G.reshape(-1, 3, 3)
+                      vert_grad=G_foam.reshape(-1, 3, 3))
+    G = vertex_gradients(mesh.points, mesh.tets, U, ucells, mesh.bfaces, uvals, udir)
+    return U, G
 
 
 def load_case(case_dir: str | Path, time: str | float | None = None,

@@ -17,10 +17,15 @@ Scheme (per vertex v, for each component of the field):
    no-slip wall vertex gets U = 0 exactly.  Where a vertex touches Dirichlet
    faces of several patches, the faces of ``wall``-type patches win (the rim
    vertex between a wall and a uniform inlet is a wall vertex, U = 0).
+
+``vertex_gradients`` then gives the gradient at the vertices: a quadratic least-squares
+fit around each vertex through those vertex values, the cell values and the Dirichlet
+face values (second-order, at walls too; see its docstring).
 """
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 # boundary conditions whose face values are imposed (Dirichlet) on U
@@ -155,3 +160,251 @@ def vertex_values(
             s = np.bincount(dv, weights=vals[:, c], minlength=n_pts)
             out[hit, c] = s[hit] / cnt[hit]
     return out
+
+
+# ---------------------------------------------------------------- vertex gradients
+# Tikhonov term on the second-derivative coefficients of the vertex-gradient fit only
+# (times the number of samples, in the basis scaled by the local edge length): it keeps
+# degenerate stencils regular and biases H alone, so linear fields stay exact.
+_HESS_TIKHONOV = 1e-9
+
+
+def _csr(rows: np.ndarray, cols: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR (ptr (n_rows+1,), idx) of the pairs (rows, cols), cols in a stable order."""
+    order = np.argsort(rows, kind="stable")
+    ptr = np.zeros(n_rows + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n_rows), out=ptr[1:])
+    return ptr, np.ascontiguousarray(cols[order], dtype=np.int64)
+
+
+def vertex_gradients(
+    points: np.ndarray,
+    tets: np.ndarray,
+    vert_values: np.ndarray,
+    cell_values: np.ndarray,
+    bfaces: np.ndarray,
+    bface_values: np.ndarray,
+    bface_dirichlet: np.ndarray,
+) -> np.ndarray:
+    """Gradient at the vertices from a quadratic least-squares fit of the field around them.
+
+    Scheme (per vertex v; N1 = v and its edge neighbours): a least-squares fit of the
+    full quadratic f(x) = f_0 + g . d + d^T H d / 2, d = x - x_v (10 coefficients per
+    component), through
+
+    - the vertex values of N1 and of the edge neighbours of N1 (the 2-ring of v: ~70
+      vertices inside the mesh, ~40 and at least 20 on its boundary, in the pipe);
+    - the cell-centre values of the tets around v (~26 inside, ~10 on the boundary);
+    - the imposed values at the centroids of the Dirichlet boundary faces (no-slip walls,
+      fixed inlets) that touch N1,
+
+    all with the same weight.  At a vertex of a Dirichlet face f_0 is not fitted but fixed
+    to the vertex value (U = 0 on a no-slip wall).  The gradient is g.
+
+    Why this scheme: a fit that is exact for quadratic fields gives a second-order
+    gradient in the interior *and* at walls, where Poiseuille's gradient is largest and
+    the stencil is one-sided, so that lower-order recoveries become first-order there:
+    the volume-weighted mean of the per-tet gradients of the vertex values errs by 15 %
+    rms of the wall shear rate at the wall vertices of the coarse pipe (6 % rms over the
+    pipe).  OpenFOAM's Gauss-linear grad(U) is not used: it is inconsistent on skewed
+    tets, and its vertex fit erred by 8.7 % rms in the coarse pipe, 20 % too steep at the
+    wall.  All samples are point values of the same field, so the fit is exact for
+    quadratic fields whatever the weights, and none is tuned: equal weights (1/d^2
+    weights did not help).  The vertex values carry the boundary conditions and are
+    smoother than the cell values; the cell values are the solver's own data; the face
+    centroids hold the no-slip condition between the wall vertices.  Each lowered the
+    error in the pipe: 2.2 % rms (medium mesh 1.5 %) with the vertex values alone, 1.5 %
+    (1.1 %) with all three.  What remains is the solver's own error (with exact quadratic
+    data the fit is exact).  A tiny Tikhonov term on the second-derivative coefficients
+    (``_HESS_TIKHONOV``) keeps degenerate stencils regular and biases H alone, so linear
+    fields are reproduced to round-off.
+
+    Args:
+        points: (P, 3) vertex positions [m].
+        tets: (C, 4) vertex indices per cell.
+        vert_values: (P, K) vertex values (``vertex_values``, Dirichlet values imposed).
+        cell_values: (C, K) cell-centre values.
+        bfaces: (B, 3) boundary triangles; bface_values: (B, K) their values.
+        bface_dirichlet: (B,) bool, the face's value is imposed (only those faces are
+            samples; the others add nothing to the vertex and cell values).
+
+    Returns:
+        (P, K, 3) gradient d f_k / d x_j.
+    """
+    n_pts = points.shape[0]
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    tets = np.ascontiguousarray(tets, dtype=np.int64)
+    vert_values = np.ascontiguousarray(vert_values, dtype=np.float64).reshape(n_pts, -1)
+    k = vert_values.shape[1]
+    cell_values = np.ascontiguousarray(cell_values, dtype=np.float64).reshape(-1, k)
+    cptr, cidx = _csr(tets.ravel(), np.repeat(np.arange(tets.shape[0]), 4), n_pts)
+    vptr, vidx = _edge_neighbours(tets, cptr, cidx)
+    dfaces = np.flatnonzero(bface_dirichlet)
+    dverts = bfaces[dfaces].astype(np.int64)
+    fptr, fidx = _csr(dverts.ravel(), np.repeat(np.arange(dfaces.size), 3), n_pts)
+    imposed = np.zeros(n_pts, dtype=np.bool_)
+    imposed[dverts.ravel()] = True
+    face_pos = np.ascontiguousarray(pts[dverts].mean(axis=1)).reshape(-1, 3)
+    face_vals = np.ascontiguousarray(bface_values.reshape(-1, k)[dfaces], dtype=np.float64)
+    cell_pos = np.ascontiguousarray(pts[tets].mean(axis=1))
+    out = np.empty((n_pts, k, 3))
+    # a few chunks per thread, each with its own work arrays; a vertex's result does not
+    # depend on the split (same samples, same order), so it is the same for any thread count
+    n_chunks = max(1, min(n_pts, 4 * nb.get_num_threads()))
+    _quadratic_fit(pts, vptr, vidx, cptr, cidx, fptr, fidx, vert_values, imposed, cell_pos,
+                   cell_values, face_pos, face_vals, _HESS_TIKHONOV, n_chunks, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _edge_neighbours(tets, cptr, cidx):
+    """CSR of the edge neighbours of each vertex (the other vertices of its tets)."""
+    n = cptr.size - 1
+    mark = np.full(n, -1, np.int64)
+    ptr = np.zeros(n + 1, np.int64)
+    for v in range(n):                      # count, then fill
+        m = 0
+        for q in range(cptr[v], cptr[v + 1]):
+            for j in range(4):
+                u = tets[cidx[q], j]
+                if u != v and mark[u] != v:
+                    mark[u] = v
+                    m += 1
+        ptr[v + 1] = ptr[v] + m
+    idx = np.empty(ptr[n], np.int64)
+    mark[:] = -1
+    for v in range(n):
+        m = ptr[v]
+        for q in range(cptr[v], cptr[v + 1]):
+            for j in range(4):
+                u = tets[cidx[q], j]
+                if u != v and mark[u] != v:
+                    mark[u] = v
+                    idx[m] = u
+                    m += 1
+    return ptr, idx
+
+
+@nb.njit(cache=True, parallel=True)
+def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, cell_pos,
+                   cell_val, face_pos, face_val, tikhonov, n_chunks, out):
+    n = points.shape[0]
+    k = vval.shape[1]
+    for ch in nb.prange(n_chunks):
+        # "last vertex that took this sample" markers (vertices, faces), the normal
+        # equations of one vertex and one sample's basis row (1, d, d d) and value
+        vmark = np.full(n, -1, np.int64)
+        fmark = np.full(face_pos.shape[0], -1, np.int64)
+        A = np.empty((10, 10))
+        rhs = np.empty((10, k))
+        row = np.empty(10)
+        val = np.empty(k)
+        for v in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
+            if vptr[v + 1] == vptr[v]:          # a point of no tet
+                out[v] = 0.0
+                continue
+            # length scale of the basis: rms edge length at v
+            h2 = 0.0
+            for q in range(vptr[v], vptr[v + 1]):
+                for j in range(3):
+                    t = points[vidx[q], j] - points[v, j]
+                    h2 += t * t
+            inv_h = 1.0 / np.sqrt(h2 / (vptr[v + 1] - vptr[v]))
+            fixed = imposed[v]
+            A[:, :] = 0.0
+            rhs[:, :] = 0.0
+            ns = 0
+            # the tets around v
+            for q in range(cptr[v], cptr[v + 1]):
+                _add_sample(A, rhs, row, val, cell_pos[cidx[q]], cell_val[cidx[q]],
+                            points[v], vval[v], fixed, inv_h)
+                ns += 1
+            for q in range(vptr[v], vptr[v + 1] + 1):
+                u = v if q == vptr[v + 1] else vidx[q]
+                # u and its edge neighbours
+                for r in range(vptr[u], vptr[u + 1] + 1):
+                    s = u if r == vptr[u + 1] else vidx[r]
+                    if vmark[s] == v:
+                        continue
+                    vmark[s] = v
+                    _add_sample(A, rhs, row, val, points[s], vval[s], points[v], vval[v],
+                                fixed, inv_h)
+                    ns += 1
+                # the Dirichlet faces at u
+                for r in range(fptr[u], fptr[u + 1]):
+                    s = fidx[r]
+                    if fmark[s] == v:
+                        continue
+                    fmark[s] = v
+                    _add_sample(A, rhs, row, val, face_pos[s], face_val[s], points[v],
+                                vval[v], fixed, inv_h)
+                    ns += 1
+            for i in range(4, 10):
+                A[i, i] += tikhonov * ns
+            o = 1 if fixed else 0      # f_0 is known at a vertex with an imposed value
+            ok = _cholesky_solve(A, rhs, o, k)
+            for c in range(k):
+                for j in range(3):
+                    out[v, c, j] = rhs[1 + j, c] * inv_h if ok else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _add_sample(A, rhs, row, val, x, f, xv, fv, fixed, inv_h):
+    """Add the sample f at x to the normal equations A, rhs: basis row (1, d, d_0^2/2,
+    d_1^2/2, d_2^2/2, d_0 d_1, d_0 d_2, d_1 d_2), d = (x - xv) / h, value f (f - fv when
+    the vertex value fv is imposed)."""
+    d0 = (x[0] - xv[0]) * inv_h
+    d1 = (x[1] - xv[1]) * inv_h
+    d2 = (x[2] - xv[2]) * inv_h
+    row[0] = 1.0
+    row[1] = d0
+    row[2] = d1
+    row[3] = d2
+    row[4] = 0.5 * d0 * d0
+    row[5] = 0.5 * d1 * d1
+    row[6] = 0.5 * d2 * d2
+    row[7] = d0 * d1
+    row[8] = d0 * d2
+    row[9] = d1 * d2
+    k = f.shape[0]
+    for c in range(k):
+        val[c] = f[c] - fv[c] if fixed else f[c]
+    for i in range(10):
+        ri = row[i]
+        for j in range(i, 10):         # upper triangle
+            A[i, j] += ri * row[j]
+        for c in range(k):
+            rhs[i, c] += ri * val[c]
+
+
+@nb.njit(cache=True)
+def _cholesky_solve(A, rhs, o, k):
+    """Solve the trailing block A[o:, o:] x = rhs[o:] in place (x in rhs[o:]) for a
+    symmetric positive-definite A (only its upper triangle is read); False if A[o:, o:]
+    is not positive definite."""
+    m = A.shape[0]
+    for j in range(o, m):
+        s = A[j, j]
+        for p in range(o, j):
+            s -= A[p, j] * A[p, j]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, m):
+            t = A[j, i]
+            for p in range(o, j):
+                t -= A[p, j] * A[p, i]
+            A[j, i] = t / d            # A = U^T U, U stored in the upper triangle
+    for c in range(k):
+        for i in range(o, m):          # U^T y = b
+            t = rhs[i, c]
+            for p in range(o, i):
+                t -= A[p, i] * rhs[p, c]
+            rhs[i, c] = t / A[i, i]
+        for i in range(m - 1, o - 1, -1):  # U x = y
+            t = rhs[i, c]
+            for p in range(i + 1, m):
+                t -= A[i, p] * rhs[p, c]
+            rhs[i, c] = t / A[i, i]
+    return True
