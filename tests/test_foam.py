@@ -8,10 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cfpd_foam.flow import flow_tables
 from cfpd_foam.foam import FoamCaseError, load_case, read_case
 from cfpd_foam.foam.case import list_times, select_time
-from cfpd_foam.foam.vertex_values import vertex_values
-from cfpd_foam.meshgen import box_mesh
+from cfpd_foam.foam.vertex_values import vertex_gradients, vertex_values
+from cfpd_foam.mesh import tetmesh_from_tets
+from cfpd_foam.meshgen import BOX_PATCHES, box_mesh, box_patch_of_face, box_tets
 
 
 def copy_case(src: Path, dst: Path) -> Path:
@@ -51,6 +53,63 @@ def test_vertex_values_exact_for_linear_fields_and_dirichlet_priority():
     assert np.all(out[wv] == 0.0)        # exactly zero, including the inlet rim
     iv = np.setdiff1d(np.unique(mesh.bfaces[inlet]), wv)
     np.testing.assert_array_equal(out[iv], np.tile([1.0, 0.0, 0.0], (iv.size, 1)))
+
+
+def _jittered_box(n=(6, 5, 4), seed=0):
+    """A unit box of tets whose interior points are moved by up to 15 % of a cell (an
+    irregular mesh: no symmetry helps), x faces 'patch', the others 'wall'."""
+    rng = np.random.default_rng(seed)
+    pts, tets = box_tets(n)
+    inner = np.all((pts > 1e-9) & (pts < 1 - 1e-9), axis=1)
+    pts = pts.copy()
+    pts[inner] += rng.uniform(-0.15, 0.15, (inner.sum(), 3)) / np.array(n)
+    return tetmesh_from_tets(pts, tets, box_patch_of_face((0, 0, 0), (1, 1, 1)),
+                             list(BOX_PATCHES), ["patch", "patch"] + ["wall"] * 4)
+
+
+@pytest.mark.parametrize("curvature", [0.0, 1.0])
+def test_vertex_gradients_exact_for_linear_and_quadratic_fields(curvature):
+    """The quadratic fit reproduces linear fields to round-off and quadratic fields up to
+    its Tikhonov bias (measured 7e-14 and 2e-8 relative), at interior and boundary
+    vertices, with or without Dirichlet faces; lap U of the flow tables is then exact."""
+    mesh = _jittered_box()
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(3, 3))
+    b = rng.normal(size=3)
+    H = rng.normal(size=(3, 3, 3))
+    H = curvature * (H + H.transpose(0, 2, 1)) / 2
+
+    def field(x):
+        return x @ A.T + b + 0.5 * np.einsum("nj,ijk,nk->ni", x, H, x)
+
+    exact = A[None] + np.einsum("ijk,nk->nij", H, mesh.points)
+    fc = mesh.bface_xyz.reshape(-1, 3, 3).mean(axis=1)
+    wall = np.isin(mesh.bface_patch, [2, 3, 4, 5])
+    tol = 1e-11 if curvature == 0 else 1e-6
+    for dirichlet in (np.zeros_like(wall), wall):
+        G = vertex_gradients(mesh.points, mesh.tets, field(mesh.points),
+                             field(mesh.centroids), mesh.bfaces, field(fc), dirichlet)
+        assert G.shape == (len(mesh.points), 3, 3)
+        np.testing.assert_allclose(G, exact, atol=tol * np.abs(exact).max())
+        lap = flow_tables(mesh, field(mesh.points), G)["lapU"]
+        np.testing.assert_allclose(lap, np.broadcast_to(np.einsum("ijj->i", H), lap.shape),
+                                   atol=100 * tol * max(np.abs(H).max(), 1.0))
+
+
+@pytest.mark.parametrize("n", [(1, 1, 1), (2, 1, 1)])
+def test_vertex_gradients_on_tiny_meshes(n):
+    """Stencils with fewer samples than the 10 coefficients (one cube of 6 tets, where
+    each 2-ring is the whole mesh): the Tikhonov term on H keeps the fit regular and a
+    linear field is still reproduced, imposed values or not, to the round-off of such
+    ill-conditioned normal equations (measured 6e-8)."""
+    mesh = box_mesh(n)
+    A = np.array([[1.0, -2.0, 0.5], [0.0, 3.0, 1.0], [2.0, 0.0, -1.0]])
+    field = lambda x: x @ A.T + 1.0  # noqa: E731
+    fc = mesh.bface_xyz.reshape(-1, 3, 3).mean(axis=1)
+    for dirichlet in (np.zeros(len(fc), dtype=bool), mesh.bface_patch == 0):
+        G = vertex_gradients(mesh.points, mesh.tets, field(mesh.points),
+                             field(mesh.centroids), mesh.bfaces, field(fc), dirichlet)
+        np.testing.assert_allclose(G, np.broadcast_to(A, G.shape), atol=1e-6)
 
 
 # ---------------------------------------------------------------- real case

@@ -204,8 +204,8 @@ def vertex_gradients(
     Why this scheme: a fit that is exact for quadratic fields gives a second-order
     gradient in the interior *and* at walls, where Poiseuille's gradient is largest and
     the stencil is one-sided, so that lower-order recoveries become first-order there:
-    the volume-weighted mean of the per-tet gradients of the vertex values errs by 15 %
-    rms of the wall shear rate at the wall vertices of the coarse pipe (6 % rms over the
+    the volume-weighted mean of the per-tet gradients of the vertex values gives a wall
+    shear rate 15 % low at the wall vertices of the coarse pipe (6 % rms error over the
     pipe).  OpenFOAM's Gauss-linear grad(U) is not used: it is inconsistent on skewed
     tets, and its vertex fit erred by 8.7 % rms in the coarse pipe, 20 % too steep at the
     wall.  All samples are point values of the same field, so the fit is exact for
