@@ -237,7 +237,7 @@ def vertex_gradients(
     vert_values = np.ascontiguousarray(vert_values, dtype=np.float64).reshape(n_pts, -1)
     k = vert_values.shape[1]
     cell_values = np.ascontiguousarray(cell_values, dtype=np.float64).reshape(-1, k)
-    cptr, cidx = _csr(tets.ravel(), np.repeat(np.arange(tets.shape[0]), 4), n_pts)
+    cptr, cidx = _vertex_tets(tets, n_pts)
     vptr, vidx = _edge_neighbours(tets, cptr, cidx)
     dfaces = np.flatnonzero(bface_dirichlet)
     dverts = bfaces[dfaces].astype(np.int64)
@@ -254,6 +254,25 @@ def vertex_gradients(
     _quadratic_fit(pts, vptr, vidx, cptr, cidx, fptr, fidx, vert_values, imposed, cell_pos,
                    cell_values, face_pos, face_vals, _HESS_TIKHONOV, n_chunks, out)
     return out
+
+
+@nb.njit(cache=True)
+def _vertex_tets(tets, n):
+    """CSR of the tets of each vertex, in tet order (a counting sort)."""
+    ptr = np.zeros(n + 1, np.int64)
+    for c in range(tets.shape[0]):
+        for j in range(tets.shape[1]):
+            ptr[tets[c, j] + 1] += 1
+    for v in range(n):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:-1].copy()
+    idx = np.empty(ptr[n], np.int64)
+    for c in range(tets.shape[0]):
+        for j in range(tets.shape[1]):
+            v = tets[c, j]
+            idx[fill[v]] = c
+            fill[v] += 1
+    return ptr, idx
 
 
 @nb.njit(cache=True)
@@ -285,20 +304,22 @@ def _edge_neighbours(tets, cptr, cidx):
     return ptr, idx
 
 
-@nb.njit(cache=True, parallel=True)
+# reassociation lets the dot products of the normal equations vectorise (no NaN/inf
+# assumptions: those would drop the positive-definiteness test of the solve)
+@nb.njit(cache=True, parallel=True, fastmath={"reassoc", "contract"})
 def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, cell_pos,
                    cell_val, face_pos, face_val, tikhonov, n_chunks, out):
     n = points.shape[0]
     k = vval.shape[1]
     for ch in nb.prange(n_chunks):
-        # "last vertex that took this sample" markers (vertices, faces), the normal
-        # equations of one vertex and one sample's basis row (1, d, d d) and value
+        # "last vertex that took this sample" markers (vertices, faces); the samples of
+        # one vertex, column-wise: basis rows (1, d, d d) in rows[:, s], values in vals[:, s]
         vmark = np.full(n, -1, np.int64)
         fmark = np.full(face_pos.shape[0], -1, np.int64)
+        rows = np.empty((10, 256))
+        vals = np.empty((k, 256))
         A = np.empty((10, 10))
         rhs = np.empty((10, k))
-        row = np.empty(10)
-        val = np.empty(k)
         for v in range(ch * n // n_chunks, (ch + 1) * n // n_chunks):
             if vptr[v + 1] == vptr[v]:          # a point of no tet
                 out[v] = 0.0
@@ -311,13 +332,19 @@ def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, ce
                     h2 += t * t
             inv_h = 1.0 / np.sqrt(h2 / (vptr[v + 1] - vptr[v]))
             fixed = imposed[v]
-            A[:, :] = 0.0
-            rhs[:, :] = 0.0
+            # room for every candidate (an upper bound of the samples)
+            cap = cptr[v + 1] - cptr[v]
+            for q in range(vptr[v], vptr[v + 1] + 1):
+                u = v if q == vptr[v + 1] else vidx[q]
+                cap += vptr[u + 1] - vptr[u] + 1 + fptr[u + 1] - fptr[u]
+            if cap > rows.shape[1]:
+                rows = np.empty((10, 2 * cap))
+                vals = np.empty((k, 2 * cap))
             ns = 0
             # the tets around v
             for q in range(cptr[v], cptr[v + 1]):
-                _add_sample(A, rhs, row, val, cell_pos[cidx[q]], cell_val[cidx[q]],
-                            points[v], vval[v], fixed, inv_h)
+                _sample(rows, vals, ns, cell_pos[cidx[q]], cell_val[cidx[q]], points[v],
+                        vval[v], fixed, inv_h)
                 ns += 1
             for q in range(vptr[v], vptr[v + 1] + 1):
                 u = v if q == vptr[v + 1] else vidx[q]
@@ -327,8 +354,8 @@ def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, ce
                     if vmark[s] == v:
                         continue
                     vmark[s] = v
-                    _add_sample(A, rhs, row, val, points[s], vval[s], points[v], vval[v],
-                                fixed, inv_h)
+                    _sample(rows, vals, ns, points[s], vval[s], points[v], vval[v], fixed,
+                            inv_h)
                     ns += 1
                 # the Dirichlet faces at u
                 for r in range(fptr[u], fptr[u + 1]):
@@ -336,9 +363,21 @@ def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, ce
                     if fmark[s] == v:
                         continue
                     fmark[s] = v
-                    _add_sample(A, rhs, row, val, face_pos[s], face_val[s], points[v],
-                                vval[v], fixed, inv_h)
+                    _sample(rows, vals, ns, face_pos[s], face_val[s], points[v], vval[v],
+                            fixed, inv_h)
                     ns += 1
+            # normal equations (upper triangle), one dot product over the samples each
+            for a in range(10):
+                for b in range(a, 10):
+                    t = 0.0
+                    for q in range(ns):
+                        t += rows[a, q] * rows[b, q]
+                    A[a, b] = t
+                for c in range(k):
+                    t = 0.0
+                    for q in range(ns):
+                        t += rows[a, q] * vals[c, q]
+                    rhs[a, c] = t
             for i in range(4, 10):
                 A[i, i] += tikhonov * ns
             o = 1 if fixed else 0      # f_0 is known at a vertex with an imposed value
@@ -349,32 +388,25 @@ def _quadratic_fit(points, vptr, vidx, cptr, cidx, fptr, fidx, vval, imposed, ce
 
 
 @nb.njit(cache=True, inline="always")
-def _add_sample(A, rhs, row, val, x, f, xv, fv, fixed, inv_h):
-    """Add the sample f at x to the normal equations A, rhs: basis row (1, d, d_0^2/2,
-    d_1^2/2, d_2^2/2, d_0 d_1, d_0 d_2, d_1 d_2), d = (x - xv) / h, value f (f - fv when
-    the vertex value fv is imposed)."""
+def _sample(rows, vals, q, x, f, xv, fv, fixed, inv_h):
+    """Sample q: the basis (1, d, d_0^2/2, d_1^2/2, d_2^2/2, d_0 d_1, d_0 d_2, d_1 d_2),
+    d = (x - xv) / h, in rows[:, q], the value f (f - fv when the vertex value fv is
+    imposed) in vals[:, q]."""
     d0 = (x[0] - xv[0]) * inv_h
     d1 = (x[1] - xv[1]) * inv_h
     d2 = (x[2] - xv[2]) * inv_h
-    row[0] = 1.0
-    row[1] = d0
-    row[2] = d1
-    row[3] = d2
-    row[4] = 0.5 * d0 * d0
-    row[5] = 0.5 * d1 * d1
-    row[6] = 0.5 * d2 * d2
-    row[7] = d0 * d1
-    row[8] = d0 * d2
-    row[9] = d1 * d2
-    k = f.shape[0]
-    for c in range(k):
-        val[c] = f[c] - fv[c] if fixed else f[c]
-    for i in range(10):
-        ri = row[i]
-        for j in range(i, 10):         # upper triangle
-            A[i, j] += ri * row[j]
-        for c in range(k):
-            rhs[i, c] += ri * val[c]
+    rows[0, q] = 1.0
+    rows[1, q] = d0
+    rows[2, q] = d1
+    rows[3, q] = d2
+    rows[4, q] = 0.5 * d0 * d0
+    rows[5, q] = 0.5 * d1 * d1
+    rows[6, q] = 0.5 * d2 * d2
+    rows[7, q] = d0 * d1
+    rows[8, q] = d0 * d2
+    rows[9, q] = d1 * d2
+    for c in range(f.shape[0]):
+        vals[c, q] = f[c] - fv[c] if fixed else f[c]
 
 
 @nb.njit(cache=True)
