@@ -162,7 +162,9 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
     F = (flow.uvt, flow.ovt, flow.lapU, flow.G_vert)
     B = (s.patch_action, s.patch_en, s.patch_et)
     R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach)
-    args = (M, F, B, R, s.par, s.coef, p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch,
+    fconst = np.empty((n, 6))
+    k.constant_force_table(s.par, p.a, p.m, p.rho, s.rho_f, s.mu, fconst)
+    args = (M, F, B, R, s.par, fconst, s.coef, p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch,
             p.t_fate, p.rng, s.gap, p.a, p.m, p.rho, s.scheme, int(n_steps), float(t0), order,
             s.stats)
     with nb.parallel_chunksize(chunk):

@@ -15,6 +15,13 @@ ROTATION = True
 
 @nb.njit(cache=True, inline="always")
 def local_forces(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, uz, G):
-    """Sum of the run's local force and torque terms (``physics.parts``) [N, N m]."""
-    f = _term0(par[0:3], a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, uz, G)
+    """Sum of the run's force and torque terms evaluated every step [N, N m]: none."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def constant_forces(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, uz, G):
+    """Sum of the run's constant force and torque terms (``physics.parts``) [N, N m]."""
+    f = _term0((par[0], par[1], par[2]), a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz,
+               ux, uy, uz, G)
     return 0.0 + f[0], 0.0 + f[1], 0.0 + f[2], 0.0 + f[3], 0.0 + f[4], 0.0 + f[5]

@@ -27,6 +27,8 @@ from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 from ..physics.parts import ForceTerm, force_terms
 
 _ASSEMBLY_MARK = "# ASSEMBLY"
@@ -61,29 +63,35 @@ def kernel_dir() -> Path:
 
 
 def assembly_source(spec: KernelSpec) -> str:
-    """Python source defining NEEDS_GRAD and ``local_forces`` for ``spec`` (the sum of the
-    terms' kernels over their slices of ``par``)."""
+    """Python source defining NEEDS_GRAD, TRACER_RUN, ROTATION, ``local_forces`` (the sum
+    of the kernels of the terms evaluated every step) and ``constant_forces`` (of the
+    constant terms) for ``spec``; each kernel gets its part of ``par`` as a tuple."""
     reg = force_terms()
     lines = ["import numba as nb", ""]
     for k, name in enumerate(spec.terms):
         fn = getattr(reg[name].kernel, "py_func", reg[name].kernel)
         lines.append(f"from {fn.__module__} import {fn.__name__} as _term{k}")
     lines += ["", f"NEEDS_GRAD = {spec.needs_grad}", f"TRACER_RUN = {spec.tracer}",
-              f"ROTATION = {spec.rotation and not spec.tracer}", "", "",
-              '@nb.njit(cache=True, inline="always")',
-              "def local_forces(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, "
-              "uz, G):",
-              '    """Sum of the force and torque terms ' + ", ".join(spec.terms or ("none",))
-              + ' [N, N m]."""',
-              "    fx = fy = fz = tx = ty = tz = 0.0"]
-    off = 0
-    for k, n in enumerate(spec.sizes):
-        lines += [f"    f = _term{k}(par[{off}:{off + n}], a, m, rho_p, rho_f, mu, vx, vy, vz,"
-                  " wx, wy, wz, ux, uy, uz, G)",
-                  "    fx += f[0]", "    fy += f[1]", "    fz += f[2]",
-                  "    tx += f[3]", "    ty += f[4]", "    tz += f[5]"]
-        off += n
-    lines += ["    return fx, fy, fz, tx, ty, tz", ""]
+              f"ROTATION = {spec.rotation and not spec.tracer}", ""]
+    offsets = np.concatenate([[0], np.cumsum(spec.sizes, dtype=int)]).astype(int)
+    for fname, const in (("local_forces", False), ("constant_forces", True)):
+        ks = [k for k, name in enumerate(spec.terms) if reg[name].constant == const]
+        which = ", ".join(spec.terms[k] for k in ks) or "none"
+        lines += ["", '@nb.njit(cache=True, inline="always")',
+                  f"def {fname}(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, "
+                  "uz, G):",
+                  f'    """Sum of the {"constant " if const else ""}force and torque terms '
+                  f'{which} [N, N m]."""',
+                  "    fx = fy = fz = tx = ty = tz = 0.0"]
+        for k in ks:
+            # the parameters as a tuple of floats: a slice of par would be an array view
+            # made (and reference-counted) at every step
+            tup = "(" + "".join(f"par[{j}], " for j in range(offsets[k], offsets[k + 1])) + ")"
+            lines += [f"    f = _term{k}({tup}, a, m, rho_p, rho_f, mu, vx, vy, vz,"
+                      " wx, wy, wz, ux, uy, uz, G)",
+                      "    fx += f[0]", "    fy += f[1]", "    fz += f[2]",
+                      "    tx += f[3]", "    ty += f[4]", "    tz += f[5]"]
+        lines += ["    return fx, fy, fz, tx, ty, tz", ""]
     return "\n".join(lines)
 
 

@@ -41,6 +41,7 @@ from cfpd_foam.drivers.assembly_default import (
     NEEDS_GRAD,
     ROTATION,
     TRACER_RUN,
+    constant_forces,
     local_forces,
 )
 
@@ -86,8 +87,8 @@ N_STATS = 4
 STAT_NAMES = ("face_crossings", "wall_rebounds", "walk_retries", "rejected_steps")
 
 # per-particle step coefficients (``step_coefficients``)
-C_BETA, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
-C_BETA_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11, 12, 13, 14, 15
+C_MOB, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
+C_MOB_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11, 12, 13, 14, 15
 N_COEF = 16
 
 # phase-1 results per particle (lockstep): U (Faxen), Omega, F, T
@@ -100,9 +101,9 @@ _ZERO9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 @nb.njit(cache=True, parallel=True)
 def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torque, out):
-    """Fill out (N, N_COEF) with each particle's resistance and update coefficients.
+    """Fill out (N, N_COEF) with each particle's mobility and update coefficients.
 
-    Resistance from ``physics.resistance.self_resistance`` (beta, beta_r); translation:
+    Mobilities 1 / beta, 1 / beta_r from ``physics.resistance.self_resistance``; translation:
     the exact-OU coefficients (e1, f1, s_rr, s_vr, s_vv) of ``integrators.ou`` for
     tau_p = m / beta and kT/m, or the overdamped amplitude s_od; the same for rotation
     with tau_r = I / beta_r and kT/I (rotational noise only with ``brownian_torque``).
@@ -117,7 +118,7 @@ def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torq
         if sch == SCHEME_TRACER:
             continue
         beta, beta_r = self_resistance(mu, a[i])
-        out[i, C_BETA] = beta
+        out[i, C_MOB] = 1.0 / beta
         tau = m[i] / beta
         kTm = kT / m[i]
         if sch == SCHEME_EXACT:
@@ -127,7 +128,7 @@ def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torq
             out[i, C_SOD] = overdamped_coefficients(dt, tau, kTm)
         out[i, C_NOISE] = 1.0 if kTm > 0.0 else 0.0
         if rotation:
-            out[i, C_BETA_R] = beta_r
+            out[i, C_MOB_R] = 1.0 / beta_r
             tau_r = inertia[i] / beta_r
             kTI = kT / inertia[i] if brownian_torque else 0.0
             if sch == SCHEME_OVERDAMPED:
@@ -139,9 +140,31 @@ def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torq
             out[i, C_NOISE_R] = 1.0 if kTI > 0.0 else 0.0
 
 
+@nb.njit(cache=True, parallel=True)
+def constant_force_table(par, a, m, rho_p, rho_f, mu, out):
+    """out (N, 6): each particle's constant force and torque terms [N, N m]."""
+    for i in nb.prange(a.shape[0]):
+        f = constant_forces(par, a[i], m[i], rho_p[i], rho_f, mu, 0.0, 0.0, 0.0, 0.0, 0.0,
+                            0.0, 0.0, 0.0, 0.0, _ZERO9)
+        for k in range(6):
+            out[i, k] = f[k]
+
+
 @nb.njit(cache=True, inline="always")
-def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-                      a, m, rho_p, sch):
+def _row6(t, i):
+    return t[i, 0], t[i, 1], t[i, 2], t[i, 3], t[i, 4], t[i, 5]
+
+
+@nb.njit(cache=True, inline="always")
+def _coef_row(coef, i):
+    c = coef[i]
+    return (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12],
+            c[13], c[14], c[15])
+
+
+@nb.njit(cache=True, inline="always")
+def sample_and_forces(M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy,
+                      wz, a, m, rho_p, sch):
     """Phase 1 of a step: returns (U_f (3), Omega (3), F (3), T (3)).
 
     M, F, R are the mesh, flow and run tuples (``mesh_tuple``, ``flow_tuple``,
@@ -152,7 +175,8 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
     U_f [m/s] is the fluid velocity the particle is dragged towards (Faxen-corrected,
     Eq. 65; for a tracer its RK4 mean velocity over the step); Omega [rad/s] the fluid's
     angular velocity (zero without rotation); F [N], T [N m] the sum of the run's local
-    force and torque terms at the start of the step.
+    force and torque terms at the start of the step: the particle's constant terms fc
+    (a 6-tuple from ``constant_force_table``) plus those evaluated now.
     """
     geo, neighbours, tets = M[0], M[1], M[2]
     uvt, ovt, lapU, G_vert = F
@@ -167,6 +191,8 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
         G = _ZERO9
     fx, fy, fz, tx, ty, tz = local_forces(par, a, m, rho_p, rho_f, mu, vx, vy, vz,
                                           wx, wy, wz, ux, uy, uz, G)
+    fx, fy, fz = fc[0] + fx, fc[1] + fy, fc[2] + fz
+    tx, ty, tz = fc[3] + tx, fc[4] + ty, fc[5] + tz
     if faxen:
         fa = a * a / 6.0
         ux += fa * lapU[c, 0]
@@ -180,9 +206,11 @@ def sample_and_forces(M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, w
 
 
 @nb.njit(cache=True, inline="always")
-def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy, wz,
                        quat, gap, st_rng, a, sch, t_now):
-    """Phase 2 of a step of particle i: update, walk, boundaries, wall contact.
+    """Phase 2 of a step of a particle: update, walk, boundaries, wall contact.
+
+    cf is the particle's row of ``step_coefficients`` as a tuple (loaded once per call).
 
     smp = (U_f (3), Omega (3), F (3), T (3)) as from ``sample_and_forces`` with F, T
     [N, N m] the total forces and torques (local terms + interactions); lam = (l0..l3)
@@ -210,19 +238,19 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
         vx, vy, vz = ux, uy, uz
         dx, dy, dz = vx * dt, vy * dt, vz * dt
     else:
-        beta = coef[i, C_BETA]
-        gx, gy, gz = ux + fx / beta, uy + fy / beta, uz + fz / beta  # drift velocity w
+        mob = cf[C_MOB]
+        gx, gy, gz = ux + fx * mob, uy + fy * mob, uz + fz * mob  # drift velocity w
         dx, dy, dz, vx, vy, vz, st_rng = ou_step(
-            gx, gy, gz, vx, vy, vz, dt, coef[i, C_E1], coef[i, C_F1], coef[i, C_SRR],
-            coef[i, C_SVR], coef[i, C_SVV], coef[i, C_SOD], sch == SCHEME_OVERDAMPED,
-            coef[i, C_NOISE] != 0.0, st_rng)
+            gx, gy, gz, vx, vy, vz, dt, cf[C_E1], cf[C_F1], cf[C_SRR],
+            cf[C_SVR], cf[C_SVV], cf[C_SOD], sch == SCHEME_OVERDAMPED,
+            cf[C_NOISE] != 0.0, st_rng)
         if ROTATION:
-            beta_r = coef[i, C_BETA_R]
+            mob_r = cf[C_MOB_R]
             thx, thy, thz, wx, wy, wz, st_rng = ou_step(
-                ox + tx / beta_r, oy + ty / beta_r, oz + tz / beta_r, wx, wy, wz, dt,
-                coef[i, C_RE1], coef[i, C_RF1], coef[i, C_RSRR], coef[i, C_RSVR],
-                coef[i, C_RSVV], coef[i, C_RSOD], sch == SCHEME_OVERDAMPED,
-                coef[i, C_NOISE_R] != 0.0, st_rng)
+                ox + tx * mob_r, oy + ty * mob_r, oz + tz * mob_r, wx, wy, wz, dt,
+                cf[C_RE1], cf[C_RF1], cf[C_RSRR], cf[C_RSVR],
+                cf[C_RSVV], cf[C_RSOD], sch == SCHEME_OVERDAMPED,
+                cf[C_NOISE_R] != 0.0, st_rng)
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
 
     # ---- move: walk, patch actions at boundary faces
@@ -325,126 +353,151 @@ def integrate_and_move(M, B, R, coef, i, smp, c, lam, rx, ry, rz, vx, vy, vz, wx
             fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
 
 
+@nb.njit(cache=True)
+def _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
+                      rng, gap, a, m, rho_p, scheme, n_steps, t0, stats, i):
+    """All n_steps steps of particle i (``advance_fused``'s loop body).  A function of its
+    own, not inlined into the parallel loop: numba's parallel passes then see a small loop
+    body, which keeps the compilation short; the call is once per particle and call."""
+    geo = M[0]
+    dt = R[2]
+    c = cell[i]
+    rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+    vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+    wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
+    q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+    ai, mi, rhoi, sch = a[i], m[i], rho_p[i], scheme[i]
+    g = gap[i]
+    st_rng = rng[i]
+    cf = _coef_row(coef, i)
+    fc = _row6(fconst, i)
+    l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+    n_cross = n_reb = n_retry = n_rej = 0
+    for s in range(n_steps):
+        ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
+            M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+            ai, mi, rhoi, sch)
+        # no interactions: + 0.0 where the lockstep driver adds them, same rounding
+        smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
+               ty + 0.0, tz + 0.0)
+        (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
+         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
+            M, B, R, cf, smp, c, (l0, l1, l2, l3), rx, ry, rz, vx, vy, vz,
+            wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt)
+        n_cross += dc
+        n_reb += dr
+        n_retry += dw
+        n_rej += dj
+        if f_new != ACTIVE:
+            fate[i] = f_new
+            patch[i] = f_patch
+            t_fate[i] = f_t
+            break
+    stats[i, STAT_CROSSINGS] += n_cross
+    stats[i, STAT_REBOUNDS] += n_reb
+    stats[i, STAT_WALK_RETRY] += n_retry
+    stats[i, STAT_REJECTED] += n_rej
+    rng[i] = st_rng
+    gap[i] = g
+    r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
+    v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+    omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
+    q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
+    cell[i] = c
+
+
 @nb.njit(cache=True, parallel=True)
-def advance_fused(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fate, rng, gap,
-                  a, m, rho_p, scheme, n_steps, t0, order, stats):
+def advance_fused(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
+                  rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats):
     """Advance every ACTIVE particle by n_steps steps of dt [s] from t0 [s], each
     particle's steps back to back (no interactions).
 
-    M, F, B, R: the mesh, flow, patch-table and run tuples (``drivers.kernel_inputs``).
+    M, F, B, R: the mesh, flow, patch-table and run tuples (``drivers.advance``).
     Arrays (N particles), updated in place: r, v, omega (N, 3) [m, m/s, rad/s], q (N, 4),
     cell (N,), fate (N,) int8, patch (N,) int32, t_fate (N,) [s], rng (N,) uint64,
     gap (N,) [m] (the wall skin; -1 to search), stats (N, N_STATS) int64 (added to).
     Read: a, m, rho_p (N,) [m, kg, kg/m^3], scheme (N,) int8, coef (N, N_COEF)
-    (``step_coefficients``), par the packed term parameters, order (N,) the processing
+    (``step_coefficients``), par the packed term parameters, fconst (N, 6) the constant
+    terms (``constant_force_table``), order (N,) the processing
     order (particles by tet, so that a thread's particles share cached tets).
     """
-    geo = M[0]
-    dt = R[2]
     for k in nb.prange(r.shape[0]):
         i = order[k]
-        if fate[i] != ACTIVE:
-            continue
-        c = cell[i]
-        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
-        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
-        wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
-        q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        ai, mi, rhoi, sch = a[i], m[i], rho_p[i], scheme[i]
-        g = gap[i]
-        st_rng = rng[i]
-        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
-        n_cross = n_reb = n_retry = n_rej = 0
-        for s in range(n_steps):
-            ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
-                M, F, R, par, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-                ai, mi, rhoi, sch)
-            # no interactions: + 0.0 where the lockstep driver adds them, same rounding
-            smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
-                   ty + 0.0, tz + 0.0)
-            (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-             st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
-                M, B, R, coef, i, smp, c, (l0, l1, l2, l3), rx, ry, rz, vx, vy, vz,
-                wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt)
-            n_cross += dc
-            n_reb += dr
-            n_retry += dw
-            n_rej += dj
-            if f_new != ACTIVE:
-                fate[i] = f_new
-                patch[i] = f_patch
-                t_fate[i] = f_t
-                break
-        stats[i, STAT_CROSSINGS] += n_cross
-        stats[i, STAT_REBOUNDS] += n_reb
-        stats[i, STAT_WALK_RETRY] += n_retry
-        stats[i, STAT_REJECTED] += n_rej
-        rng[i] = st_rng
-        gap[i] = g
-        r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
-        v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
-        omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
-        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
-        cell[i] = c
+        if fate[i] == ACTIVE:
+            _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate,
+                              patch, t_fate, rng, gap, a, m, rho_p, scheme, n_steps, t0, stats,
+                              i)
+
+
+@nb.njit(cache=True)
+def _sample_particle(M, F, R, par, fconst, r, v, omega, cell, a, m, rho_p, scheme, sampled,
+                     i):
+    """Phase 1 of particle i into sampled[i] (``advance_lockstep``)."""
+    c = cell[i]
+    l0, l1, l2, l3 = bary(M[0], c, r[i, 0], r[i, 1], r[i, 2])
+    res = sample_and_forces(
+        M, F, R, par, _row6(fconst, i), c, l0, l1, l2, l3, r[i, 0], r[i, 1], r[i, 2], v[i, 0],
+        v[i, 1],
+        v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i], scheme[i])
+    for j in range(N_SAMPLE):
+        sampled[i, j] = res[j]
+
+
+@nb.njit(cache=True)
+def _move_particle(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
+                   scheme, t_now, fate, patch, t_fate, stats, i):
+    """Phase 2 of particle i with its interaction forces (``advance_lockstep``)."""
+    c = cell[i]
+    l0, l1, l2, l3 = bary(M[0], c, r[i, 0], r[i, 1], r[i, 2])
+    s = sampled[i]
+    f = interaction[i]
+    smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
+           s[9] + f[3], s[10] + f[4], s[11] + f[5])
+    (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
+     st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
+        M, B, R, _coef_row(coef, i), smp, c, (l0, l1, l2, l3), r[i, 0], r[i, 1], r[i, 2],
+        v[i, 0], v[i, 1], v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
+        (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now)
+    if f_new != ACTIVE:
+        fate[i] = f_new
+        patch[i] = f_patch
+        t_fate[i] = f_t
+    stats[i, STAT_CROSSINGS] += dc
+    stats[i, STAT_REBOUNDS] += dr
+    stats[i, STAT_WALK_RETRY] += dw
+    stats[i, STAT_REJECTED] += dj
+    rng[i] = st_rng
+    gap[i] = g
+    r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
+    v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+    omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
+    q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
+    cell[i] = c
 
 
 @nb.njit(cache=True, parallel=True)
-def _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
-                     sampled):
-    geo = M[0]
+def _lockstep_sample(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
+                     order, sampled):
     for k in nb.prange(r.shape[0]):
         i = order[k]
-        if fate[i] != ACTIVE:
-            continue
-        c = cell[i]
-        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
-        res = sample_and_forces(
-            M, F, R, par, c, l0, l1, l2, l3, r[i, 0], r[i, 1], r[i, 2], v[i, 0], v[i, 1],
-            v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i],
-            scheme[i])
-        for j in range(N_SAMPLE):
-            sampled[i, j] = res[j]
+        if fate[i] == ACTIVE:
+            _sample_particle(M, F, R, par, fconst, r, v, omega, cell, a, m, rho_p, scheme,
+                             sampled, i)
 
 
 @nb.njit(cache=True, parallel=True)
 def _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
                    scheme, t_now, order, fate, patch, t_fate, stats):
-    geo = M[0]
     for k in nb.prange(r.shape[0]):
         i = order[k]
-        if fate[i] != ACTIVE:
-            continue
-        c = cell[i]
-        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
-        s = sampled[i]
-        f = interaction[i]
-        smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
-               s[9] + f[3], s[10] + f[4], s[11] + f[5])
-        (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
-            M, B, R, coef, i, smp, c, (l0, l1, l2, l3), r[i, 0], r[i, 1], r[i, 2],
-            v[i, 0], v[i, 1], v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
-            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now)
-        if f_new != ACTIVE:
-            fate[i] = f_new
-            patch[i] = f_patch
-            t_fate[i] = f_t
-        stats[i, STAT_CROSSINGS] += dc
-        stats[i, STAT_REBOUNDS] += dr
-        stats[i, STAT_WALK_RETRY] += dw
-        stats[i, STAT_REJECTED] += dj
-        rng[i] = st_rng
-        gap[i] = g
-        r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
-        v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
-        omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
-        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
-        cell[i] = c
+        if fate[i] == ACTIVE:
+            _move_particle(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng,
+                           gap, a, scheme, t_now, fate, patch, t_fate, stats, i)
 
 
 @nb.njit(cache=True)
-def advance_lockstep(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t_fate, rng,
-                     gap, a, m, rho_p, scheme, n_steps, t0, order, stats, sampled,
+def advance_lockstep(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
+                     rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats, sampled,
                      interaction):
     """Advance every ACTIVE particle by n_steps steps of dt [s], all particles one step at
     a time: phase 1 (sample, local terms) for all, the interactions, phase 2 (update,
@@ -455,8 +508,8 @@ def advance_lockstep(M, F, B, R, par, coef, r, v, omega, q, cell, fate, patch, t
     """
     dt = R[2]
     for s in range(n_steps):
-        _lockstep_sample(M, F, R, par, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
-                         sampled)
+        _lockstep_sample(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
+                         order, sampled)
         _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
                        scheme, t0 + s * dt, order, fate, patch, t_fate, stats)
 

@@ -7,7 +7,7 @@ import math
 import numba
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline="always")
 def quat_mul(
     a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float, b3: float
 ) -> tuple:
@@ -23,7 +23,7 @@ def quat_mul(
     )
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline="always")
 def quat_from_rotvec(tx: float, ty: float, tz: float) -> tuple:
     """Unit quaternion of the rotation by the vector theta = (tx, ty, tz) [rad].
 
@@ -44,7 +44,7 @@ def quat_from_rotvec(tx: float, ty: float, tz: float) -> tuple:
     return math.cos(0.5 * ang), s * tx, s * ty, s * tz
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline="always")
 def rotate_quat(
     q0: float, q1: float, q2: float, q3: float, thx: float, thy: float, thz: float
 ) -> tuple:
@@ -64,7 +64,7 @@ def rotate_quat(
     return p0 * inv, p1 * inv, p2 * inv, p3 * inv
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath=False, inline="always")
 def quat_rotate_vector(
     q0: float, q1: float, q2: float, q3: float, vx: float, vy: float, vz: float
 ) -> tuple:

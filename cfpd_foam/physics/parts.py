@@ -13,7 +13,8 @@ can be summed into one function::
     kernel(par, a, m, rho_p, rho_f, mu, vx, vy, vz, wx, wy, wz, ux, uy, uz, G)
         -> (fx, fy, fz, tx, ty, tz)
 
-    par      (P,) float64, the term's packed parameters (``pack``)
+    par      the term's packed parameters (``pack``), indexed par[0], par[1], ... (the
+             kernels receive them as a tuple of P floats)
     a, m     radius [m], mass [kg]; rho_p particle density [kg/m^3]
     rho_f    fluid density [kg/m^3]; mu dynamic viscosity [Pa s]
     v, w     particle velocity [m/s] and angular velocity [rad/s]
@@ -23,7 +24,9 @@ can be summed into one function::
     returns  force [N] and torque [N m] on the particle
 
 Terms are evaluated with the state at the start of the step and held fixed over it
-(they enter the drift velocity w = U + F / beta of the exact update).
+(they enter the drift velocity w = U + F / beta of the exact update).  A term that
+depends on the particle's constants only (``constant = True``, e.g. gravity) is evaluated
+once per particle and run (zeros for v, w, u and G), like OpenFOAM's explicit source Su.
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ class ForceTerm:
         default_on: whether the term is on when the dictionary does not say
         models:  models the term applies to (others: it is off and may not be switched on)
         needs:   subset of NEEDS the kernel reads
+        constant: the force depends on a, m, rho_p and the fluid only (evaluated once)
         params:  tuple of Param
         kernel:  the numba function (signature in the module docstring), inline="always"
     """
@@ -83,6 +87,7 @@ class ForceTerm:
     default_on: ClassVar[bool] = False
     models: ClassVar[tuple[str, ...]] = ("inertial", "brownian")
     needs: ClassVar[frozenset[str]] = frozenset({"U"})
+    constant: ClassVar[bool] = False
     params: ClassVar[tuple[Param, ...]] = ()
     kernel: ClassVar[Any]
 

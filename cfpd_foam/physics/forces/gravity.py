@@ -21,6 +21,7 @@ class Gravity(ForceTerm):
             "(default constant/g)")
     default_on = True
     needs = frozenset()
+    constant = True
     kernel = gravity_buoyancy
 
     @classmethod
