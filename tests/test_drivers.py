@@ -92,13 +92,16 @@ def test_fused_and_lockstep_are_bit_identical(lift):
 
 def test_kernel_builds_are_per_term_set_and_reused():
     """One generated module per set of terms, loaded again (not rebuilt) for the same set;
-    the assembly calls each term once on its slice of the packed parameters."""
+    the assembly calls each term once with its part of the packed parameters, the constant
+    ones (gravity) in ``constant_forces``, the others in ``local_forces``."""
     s1 = KernelSpec(("gravity",), (3,))
     assert kernels_for(s1) is kernels_for(KernelSpec(("gravity",), (3,)))
     s2 = KernelSpec(("gravity", "saffmanMeiLift"), (3, 1))
     assert kernels_for(s2) is not kernels_for(s1)
     src = assembly_source(s2)
-    assert "par[0:3]" in src and "par[3:4]" in src and "NEEDS_GRAD = True" in src
+    const, local = src.split("def constant_forces")[1], src.split("def constant_forces")[0]
+    assert "_term0((par[0], par[1], par[2], )" in const and "_term1" not in const
+    assert "_term1((par[3], )" in local and "NEEDS_GRAD = True" in src
     assert "NEEDS_GRAD = False" in assembly_source(s1)
     assert spec_for({"gravity": np.zeros(3)}) == s1
     assert kernels_for(KernelSpec((), ())).advance_fused is not None
