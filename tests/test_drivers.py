@@ -250,3 +250,18 @@ def test_faxen_velocity_in_poiseuille_flow(pipe_loaded):
     rms_on = np.sqrt(np.mean((vx[True] - u_faxen) ** 2))
     rms_off = np.sqrt(np.mean((vx[False] - u_faxen) ** 2))
     assert rms_on < 0.85 * rms_off, (rms_on / Uc, rms_off / Uc)
+
+
+def test_unwritable_kernel_cache_falls_back(tmp_path, monkeypatch, caplog):
+    """A kernel cache folder that cannot be created is not a crash: the kernels go to a
+    per-user temporary folder, with a warning naming both and the variable to set."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("CFPD_KERNEL_DIR", str(blocker / "kernels"))
+    from cfpd_foam.drivers import build
+
+    build._loaded.clear()
+    with caplog.at_level("WARNING"):
+        mod = build.kernels_for(KernelSpec((), (), False, False))
+    assert "CFPD_KERNEL_DIR" in caplog.text and str(blocker) in caplog.text
+    assert mod.advance_fused is not None and str(blocker) not in mod.__file__

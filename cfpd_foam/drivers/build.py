@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import logging
 import os
 import sys
 import tempfile
@@ -30,6 +31,8 @@ from types import ModuleType
 import numpy as np
 
 from ..physics.parts import ForceTerm, force_terms
+
+log = logging.getLogger(__name__)
 
 _ASSEMBLY_MARK = "# ASSEMBLY"
 _KEEP = 32
@@ -136,7 +139,23 @@ def kernels_for(spec: KernelSpec) -> ModuleType:
         return mod
     src = module_source(spec)
     key = hashlib.sha256((src + _package_digest()).encode()).hexdigest()[:20]
-    d = kernel_dir()
+    try:
+        path = _write_module(kernel_dir(), key, src)
+    except OSError as exc:
+        fallback = Path(tempfile.gettempdir()) / f"cfpd_foam_kernels_{os.getuid()}"
+        log.warning("cannot write the kernel cache %s (%s); using %s instead (set "
+                    "CFPD_KERNEL_DIR to a writable folder)", kernel_dir(), exc, fallback)
+        path = _write_module(fallback, key, src)
+    name = f"cfpd_kernels_{key}"
+    spec_ = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec_)
+    sys.modules[name] = mod
+    spec_.loader.exec_module(mod)
+    _loaded[spec] = mod
+    return mod
+
+
+def _write_module(d: Path, key: str, src: str) -> Path:
     d.mkdir(parents=True, exist_ok=True)
     path = d / f"cfpd_kernels_{key}.py"
     if not path.exists():
@@ -147,13 +166,7 @@ def kernels_for(spec: KernelSpec) -> ModuleType:
         _prune(d)
     else:
         os.utime(path)
-    name = f"cfpd_kernels_{key}"
-    spec_ = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec_)
-    sys.modules[name] = mod
-    spec_.loader.exec_module(mod)
-    _loaded[spec] = mod
-    return mod
+    return path
 
 
 def _prune(d: Path) -> None:
