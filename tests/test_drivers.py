@@ -260,7 +260,7 @@ def test_unwritable_kernel_cache_falls_back(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("CFPD_KERNEL_DIR", str(blocker / "kernels"))
     from cfpd_foam.drivers import build
 
-    build._loaded.clear()
+    monkeypatch.setattr(build, "_loaded", {})      # restored after the test
     with caplog.at_level("WARNING"):
         mod = build.kernels_for(KernelSpec((), (), False, False))
     assert "CFPD_KERNEL_DIR" in caplog.text and str(blocker) in caplog.text
