@@ -353,6 +353,24 @@ def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy,
             fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
 
 
+@nb.njit(cache=True, inline="always")
+def _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+           quat, g, st_rng, counts):
+    """Write particle i's state back and add its counts (crossings, rebounds, walk
+    retries, rejected steps) to stats[i]."""
+    stats[i, STAT_CROSSINGS] += counts[0]
+    stats[i, STAT_REBOUNDS] += counts[1]
+    stats[i, STAT_WALK_RETRY] += counts[2]
+    stats[i, STAT_REJECTED] += counts[3]
+    rng[i] = st_rng
+    gap[i] = g
+    r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
+    v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+    omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
+    q[i, 0], q[i, 1], q[i, 2], q[i, 3] = quat
+    cell[i] = c
+
+
 @nb.njit(cache=True)
 def _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
                       rng, gap, a, m, rho_p, scheme, n_steps, t0, stats, i):
@@ -393,17 +411,8 @@ def _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate,
             patch[i] = f_patch
             t_fate[i] = f_t
             break
-    stats[i, STAT_CROSSINGS] += n_cross
-    stats[i, STAT_REBOUNDS] += n_reb
-    stats[i, STAT_WALK_RETRY] += n_retry
-    stats[i, STAT_REJECTED] += n_rej
-    rng[i] = st_rng
-    gap[i] = g
-    r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
-    v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
-    omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
-    q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
-    cell[i] = c
+    _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+           (q0, q1, q2, q3), g, st_rng, (n_cross, n_reb, n_retry, n_rej))
 
 
 @nb.njit(cache=True, parallel=True)
@@ -462,17 +471,8 @@ def _move_particle(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rn
         fate[i] = f_new
         patch[i] = f_patch
         t_fate[i] = f_t
-    stats[i, STAT_CROSSINGS] += dc
-    stats[i, STAT_REBOUNDS] += dr
-    stats[i, STAT_WALK_RETRY] += dw
-    stats[i, STAT_REJECTED] += dj
-    rng[i] = st_rng
-    gap[i] = g
-    r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
-    v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
-    omega[i, 0], omega[i, 1], omega[i, 2] = wx, wy, wz
-    q[i, 0], q[i, 1], q[i, 2], q[i, 3] = q0, q1, q2, q3
-    cell[i] = c
+    _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+           (q0, q1, q2, q3), g, st_rng, (dc, dr, dw, dj))
 
 
 @nb.njit(cache=True, parallel=True)
