@@ -171,7 +171,30 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
         if s.driver == "fused":
             k.advance_fused(*args)
         else:
-            k.advance_lockstep(*args, np.zeros((n, N_SAMPLE)), np.zeros((n, 6)))
+            _advance_lockstep_sorted(k, args, order)
+
+
+# the per-particle arguments of the kernels (positions in their argument tuple), which the
+# lockstep driver gathers into tet order: updated in place, or only read
+_LOCKSTEP_INOUT = (7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 24)   # r v omega q cell fate ... stats
+_LOCKSTEP_IN = (5, 6, 17, 18, 19, 20)                          # fconst coef a m rho scheme
+
+
+def _advance_lockstep_sorted(k, args, order: np.ndarray) -> None:
+    """Run the lockstep kernel on copies of the particle arrays gathered into tet order,
+    then scatter the results back.  A lockstep step visits every particle twice; with the
+    particles' ~20 state arrays in index order and their tets in tet order each visit
+    missed the cache about once per array (~1 us per particle-step at N = 2e4); gathered,
+    consecutive particles are neighbours in memory and in the mesh.  The arithmetic per
+    particle is unchanged, so the results are bit-identical."""
+    n = order.shape[0]
+    a = list(args)
+    for j in _LOCKSTEP_INOUT + _LOCKSTEP_IN:
+        a[j] = np.ascontiguousarray(args[j][order])
+    a[23] = np.arange(n, dtype=np.int64)
+    k.advance_lockstep(*a, np.zeros((n, N_SAMPLE)), np.zeros((n, 6)))
+    for j in _LOCKSTEP_INOUT:
+        args[j][order] = a[j]
 
 
 def advance_particles(mesh, flow, particles: ParticleSet, *, dt: float, n_steps: int,

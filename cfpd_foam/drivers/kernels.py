@@ -163,12 +163,14 @@ def _coef_row(coef, i):
 
 
 @nb.njit(cache=True, inline="always")
-def sample_and_forces(M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy,
-                      wz, a, m, rho_p, sch):
+def sample_and_forces(geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, fc, c, l0, l1,
+                      l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, a, m, rho_p, sch):
     """Phase 1 of a step: returns (U_f (3), Omega (3), F (3), T (3)).
 
-    M, F, R are the mesh, flow and run tuples (``mesh_tuple``, ``flow_tuple``,
-    ``run_tuple``); c, l the particle's tet and barycentrics; r, v, w its centre [m],
+    geo, neighbours, tets the mesh arrays and uvt, ovt, lapU, G_vert the flow arrays (the
+    items of the mesh and flow tuples of ``drivers.advance``; passed one by one because
+    taking an array out of a tuple costs a reference count at every step); R the run
+    tuple; c, l the particle's tet and barycentrics; r, v, w its centre [m],
     velocity [m/s], angular velocity [rad/s]; a, m, rho_p its radius, mass, density;
     sch its scheme.
 
@@ -178,8 +180,6 @@ def sample_and_forces(M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, v
     force and torque terms at the start of the step: the particle's constant terms fc
     (a 6-tuple from ``constant_force_table``) plus those evaluated now.
     """
-    geo, neighbours, tets = M[0], M[1], M[2]
-    uvt, ovt, lapU, G_vert = F
     rho_f, mu, dt, faxen = R[0], R[1], R[2], R[3]
     if TRACER_RUN:
         ux, uy, uz = rk4_velocity(geo, neighbours, uvt, c, rx, ry, rz, l1, l2, l3, dt)
@@ -206,25 +206,31 @@ def sample_and_forces(M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, v
 
 
 @nb.njit(cache=True, inline="always")
-def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-                       quat, gap, st_rng, a, sch, t_now):
+def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds,
+                       wall_ptr, wall_idx, patch_action, patch_en, patch_et, R, cf, smp, c,
+                       lam, pos, vel, spin, quat, gap, st_rng, a, sch, t_now):
     """Phase 2 of a step of a particle: update, walk, boundaries, wall contact.
+
+    The mesh arrays (the mesh tuple without tets) and the patch table (patch_action,
+    patch_en, patch_et) come one by one, as in ``sample_and_forces``; the state of the
+    particle as tuples pos, vel, spin = (r), (v), (omega) (CPython passes a call of more
+    than 30 arguments as one tuple, which numba cannot inline).
 
     cf is the particle's row of ``step_coefficients`` as a tuple (loaded once per call).
 
     smp = (U_f (3), Omega (3), F (3), T (3)) as from ``sample_and_forces`` with F, T
     [N, N m] the total forces and torques (local terms + interactions); lam = (l0..l3)
-    the barycentrics in tet c; quat = (q0..q3); B the patch table tuple.
+    the barycentrics in tet c; quat = (q0..q3).
 
     Wall contact uses a skin: ``gap`` is a lower bound of the particle's distance to the
     nearest wall minus its radius, reduced by each displacement; the nearest wall face is
     searched only when it reaches zero (-1: search now).
     """
-    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
-     wall_idx) = M
-    patch_action, patch_en, patch_et = B
     dt, J, wall_reach = R[2], R[5], R[6]
     ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = smp
+    rx, ry, rz = pos
+    vx, vy, vz = vel
+    wx, wy, wz = spin
     fate = ACTIVE
     fpatch = -1
     tf = math.nan
@@ -371,13 +377,22 @@ def _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, 
     cell[i] = c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
                       rng, gap, a, m, rho_p, scheme, n_steps, t0, stats, i):
     """All n_steps steps of particle i (``advance_fused``'s loop body).  A function of its
     own, not inlined into the parallel loop: numba's parallel passes then see a small loop
-    body, which keeps the compilation short; the call is once per particle and call."""
-    geo = M[0]
+    body, which keeps the compilation short; the call is once per particle and call.
+    The tuples are unpacked here, once, not in the step loop (``sample_and_forces``).
+
+    ``parallel=True`` although there is no parallel loop here: it runs numba's parfor
+    passes, whose copy propagation removes the variable copies that inlining makes of
+    the array arguments of the phase functions; without it each copy is an atomic
+    reference count in the step loop (a tracer step took 1.5x as long)."""
+    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+     wall_idx) = M
+    uvt, ovt, lapU, G_vert = F
+    patch_action, patch_en, patch_et = B
     dt = R[2]
     c = cell[i]
     rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
@@ -393,15 +408,17 @@ def _advance_particle(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate,
     n_cross = n_reb = n_retry = n_rej = 0
     for s in range(n_steps):
         ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
-            M, F, R, par, fc, c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-            ai, mi, rhoi, sch)
+            geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, fc, c, l0, l1, l2, l3,
+            rx, ry, rz, vx, vy, vz, wx, wy, wz, ai, mi, rhoi, sch)
         # no interactions: + 0.0 where the lockstep driver adds them, same rounding
         smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
                ty + 0.0, tz + 0.0)
         (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
          st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
-            M, B, R, cf, smp, c, (l0, l1, l2, l3), rx, ry, rz, vx, vy, vz,
-            wx, wy, wz, (q0, q1, q2, q3), g, st_rng, ai, sch, t0 + s * dt)
+            geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+            wall_idx, patch_action, patch_en, patch_et, R, cf, smp, c, (l0, l1, l2, l3),
+            (rx, ry, rz), (vx, vy, vz), (wx, wy, wz), (q0, q1, q2, q3), g, st_rng, ai, sch,
+            t0 + s * dt)
         n_cross += dc
         n_reb += dr
         n_retry += dw
@@ -438,61 +455,86 @@ def advance_fused(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pat
                               i)
 
 
-@nb.njit(cache=True)
-def _sample_particle(M, F, R, par, fconst, r, v, omega, cell, a, m, rho_p, scheme, sampled,
-                     i):
-    """Phase 1 of particle i into sampled[i] (``advance_lockstep``)."""
-    c = cell[i]
-    l0, l1, l2, l3 = bary(M[0], c, r[i, 0], r[i, 1], r[i, 2])
-    res = sample_and_forces(
-        M, F, R, par, _row6(fconst, i), c, l0, l1, l2, l3, r[i, 0], r[i, 1], r[i, 2], v[i, 0],
-        v[i, 1],
-        v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i], scheme[i])
-    for j in range(N_SAMPLE):
-        sampled[i, j] = res[j]
+# lockstep: the particles in chunks of LOCKSTEP_CHUNK (in processing order), one
+# non-inlined call per chunk, so that the tuples are unpacked (and their arrays
+# reference-counted) once per chunk rather than once per particle
+LOCKSTEP_CHUNK = 256
 
 
-@nb.njit(cache=True)
-def _move_particle(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
-                   scheme, t_now, fate, patch, t_fate, stats, i):
-    """Phase 2 of particle i with its interaction forces (``advance_lockstep``)."""
-    c = cell[i]
-    l0, l1, l2, l3 = bary(M[0], c, r[i, 0], r[i, 1], r[i, 2])
-    s = sampled[i]
-    f = interaction[i]
-    smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
-           s[9] + f[3], s[10] + f[4], s[11] + f[5])
-    (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-     st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
-        M, B, R, _coef_row(coef, i), smp, c, (l0, l1, l2, l3), r[i, 0], r[i, 1], r[i, 2],
-        v[i, 0], v[i, 1], v[i, 2], omega[i, 0], omega[i, 1], omega[i, 2],
-        (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], a[i], scheme[i], t_now)
-    if f_new != ACTIVE:
-        fate[i] = f_new
-        patch[i] = f_patch
-        t_fate[i] = f_t
-    _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-           (q0, q1, q2, q3), g, st_rng, (dc, dr, dw, dj))
+@nb.njit(cache=True, parallel=True)
+def _sample_chunk(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
+                  sampled, k0, k1):
+    """Phase 1 of the ACTIVE particles order[k0:k1] into sampled[i] (``advance_lockstep``).
+    ``parallel=True`` for the copy propagation (see ``_advance_particle``)."""
+    geo, neighbours, tets = M[0], M[1], M[2]
+    uvt, ovt, lapU, G_vert = F
+    for k in range(k0, k1):
+        i = order[k]
+        if fate[i] != ACTIVE:
+            continue
+        c = cell[i]
+        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
+        res = sample_and_forces(
+            geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, _row6(fconst, i), c,
+            l0, l1, l2, l3, rx, ry, rz, v[i, 0], v[i, 1], v[i, 2], omega[i, 0],
+            omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i], scheme[i])
+        for j in range(N_SAMPLE):
+            sampled[i, j] = res[j]
+
+
+@nb.njit(cache=True, parallel=True)
+def _move_chunk(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
+                scheme, t_now, order, fate, patch, t_fate, stats, k0, k1):
+    """Phase 2 of the ACTIVE particles order[k0:k1] with their interaction forces
+    (``advance_lockstep``); ``parallel=True`` as ``_sample_chunk``."""
+    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+     wall_idx) = M
+    patch_action, patch_en, patch_et = B
+    for k in range(k0, k1):
+        i = order[k]
+        if fate[i] != ACTIVE:
+            continue
+        c = cell[i]
+        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
+        s = sampled[i]
+        f = interaction[i]
+        smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
+               s[9] + f[3], s[10] + f[4], s[11] + f[5])
+        (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
+         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
+            geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+            wall_idx, patch_action, patch_en, patch_et, R, _coef_row(coef, i), smp, c,
+            (l0, l1, l2, l3), (r[i, 0], r[i, 1], r[i, 2]), (v[i, 0], v[i, 1], v[i, 2]),
+            (omega[i, 0], omega[i, 1], omega[i, 2]), (q[i, 0], q[i, 1], q[i, 2], q[i, 3]),
+            gap[i], rng[i], a[i], scheme[i], t_now)
+        if f_new != ACTIVE:
+            fate[i] = f_new
+            patch[i] = f_patch
+            t_fate[i] = f_t
+        _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy,
+               wz, (q0, q1, q2, q3), g, st_rng, (dc, dr, dw, dj))
 
 
 @nb.njit(cache=True, parallel=True)
 def _lockstep_sample(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
                      order, sampled):
-    for k in nb.prange(r.shape[0]):
-        i = order[k]
-        if fate[i] == ACTIVE:
-            _sample_particle(M, F, R, par, fconst, r, v, omega, cell, a, m, rho_p, scheme,
-                             sampled, i)
+    n = r.shape[0]
+    for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
+        k0 = ch * LOCKSTEP_CHUNK
+        _sample_chunk(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
+                      order, sampled, k0, min(k0 + LOCKSTEP_CHUNK, n))
 
 
 @nb.njit(cache=True, parallel=True)
 def _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
                    scheme, t_now, order, fate, patch, t_fate, stats):
-    for k in nb.prange(r.shape[0]):
-        i = order[k]
-        if fate[i] == ACTIVE:
-            _move_particle(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng,
-                           gap, a, scheme, t_now, fate, patch, t_fate, stats, i)
+    n = r.shape[0]
+    for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
+        k0 = ch * LOCKSTEP_CHUNK
+        _move_chunk(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
+                    scheme, t_now, order, fate, patch, t_fate, stats, k0,
+                    min(k0 + LOCKSTEP_CHUNK, n))
 
 
 @nb.njit(cache=True)
