@@ -49,6 +49,7 @@ from .settings_types import (
     read_dictionary,
     rel,
     show,
+    stray_brace_line,
     string,
     vector,
     word,
@@ -468,15 +469,32 @@ EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace("@FORCES@\n", _force
 # --------------------------------------------------------------------------------------
 
 
-def _parse_override_value(value: Any) -> Any:
+def _parse_override_value(key: str, value: Any) -> Any:
+    """An override's value read with OpenFOAM syntax; one value only (a ';' or a stray
+    '}' inside it would make foamlib drop or misread what follows: an error)."""
     if not isinstance(value, str):
         return value
     from foamlib import FoamFile
 
+    if stray_brace_line(value) is not None:
+        raise ConfigError(
+            f"command-line override {key}={value!r}: a '}}' closes a block that was never "
+            "opened. Remove it (or add the missing '{')."
+        )
+    several = ConfigError(
+        f"command-line override {key}={value!r}: expected one value, but a ';' ends it "
+        "and more follows. Give each entry its own --set, e.g. --set nParticles=50 "
+        "--set endTime=0.01."
+    )
     try:
-        return FoamFile.loads(f"v {value};")["v"]
+        parsed = FoamFile.loads(f"v {value};")
     except Exception:  # not OpenFOAM syntax: keep the plain string
+        if ";" in value.split("{", 1)[0]:
+            raise several from None
         return value
+    if set(parsed) != {"v"}:
+        raise several
+    return parsed["v"]
 
 
 def _split_key(key: str) -> list[str]:
@@ -514,7 +532,7 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any] | None
                     " as a whole instead."
                 )
             node = nxt
-        node[parts[-1]] = _parse_override_value(value)
+        node[parts[-1]] = _parse_override_value(str(key), value)
         given[str(key)] = value
     return out, given
 

@@ -17,6 +17,7 @@ circle through ``config``.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from .distributions import DISTRIBUTIONS, PARAMETERS, Distribution, truncated_ma
 __all__ = [
     "ConfigError", "Bad", "Validator", "is_number", "real", "number", "integer", "word",
     "boolean", "string", "vector", "optional_vector", "distribution", "show", "rel",
-    "read_dictionary",
+    "read_dictionary", "stray_brace_line",
 ]
 
 # a validator: parsed dictionary value -> Python value (raises Bad)
@@ -262,6 +263,20 @@ def read_dictionary(path: str | Path) -> dict[str, Any]:
 
     path = Path(path)
     try:
+        text = path.read_bytes().decode("utf-8", errors="replace")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found.") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, expected a dictionary file.") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot be read ({e.strerror or e}).") from None
+    line = stray_brace_line(text)
+    if line is not None:
+        raise ConfigError(
+            f"{path}, line {line}: a '}}' closes a block that was never opened; OpenFOAM "
+            "would ignore everything after it. Remove it (or add the missing '{')."
+        )
+    try:
         d = FoamFile(path).as_dict()
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found.") from None
@@ -273,3 +288,25 @@ def read_dictionary(path: str | Path) -> dict[str, Any]:
     if None in d:
         raise ConfigError(f"{path}: expected a dictionary of 'keyword value;' entries.")
     return dict(d)
+
+
+_TOKENS = re.compile(r'//[^\n]*|/\*.*?\*/|"(?:\\.|[^"\\])*"|[{}]', re.S)
+
+
+def stray_brace_line(text: str) -> int | None:
+    """The 1-based line of the first ``}`` that closes no open ``{`` in an OpenFOAM
+    dictionary text (comments and quoted strings skipped), else None.
+
+    foamlib, like OpenFOAM's ``dictionary::read``, stops reading at such a brace and
+    silently drops everything after it.
+    """
+    depth = 0
+    for m in _TOKENS.finditer(text):
+        tok = m.group()
+        if tok == "{":
+            depth += 1
+        elif tok == "}":
+            depth -= 1
+            if depth < 0:
+                return text.count("\n", 0, m.start()) + 1
+    return None

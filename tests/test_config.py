@@ -437,3 +437,25 @@ def test_force_terms_come_from_the_registry(case):
     assert load_config(case, {"model": "tracer"}).forces == ()
     msg = error(case, overrides={"driver": "parallel"})
     assert "'driver'" in msg and "lockstep" in msg
+
+
+def test_stray_brace_is_an_error_with_line(case):
+    # foamlib (like OpenFOAM) stops at a stray '}' and drops the rest: nParticles 37
+    # would be lost and 1000 particles run
+    msg = error(case, "model inertial;\nendTime 1;\n} nParticles 37;\n")
+    assert "trackProperties, line 4" in msg  # the header is line 1 and "'}'" in msg
+    # braces inside comments and strings do not count
+    track(case, '// } a comment\n/* } */ name "a}b";\nnParticles 37;\n')
+    assert load_config(case).n_particles == 37
+
+
+@pytest.mark.parametrize("value", ["50; endTime 0.01", "50; endTime=0.01", "50 }"])
+def test_set_with_two_entries_is_an_error(case, value):
+    msg = error(case, overrides={"nParticles": value})
+    assert "nParticles" in msg and ("--set" in msg or "'}'" in msg)
+
+
+def test_set_single_values_still_parse(case):
+    cfg = load_config(case, {"nParticles": "50;", "particle.diameter":
+                             "{ distribution logNormal; median 1e-6; sigma 0.5; }"})
+    assert cfg.n_particles == 50 and cfg.particle.diameter.distribution == "logNormal"
