@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -589,9 +590,14 @@ def save_tetmesh(mesh: TetMesh, path: Path) -> None:
               if f.name not in ("patch_names", "patch_types")}
     arrays["patch_names"] = np.array(mesh.patch_names)
     arrays["patch_types"] = np.array(mesh.patch_types)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    # atomically: a temporary file of this process, then a rename (never a partial entry)
+    tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_tetmesh(path: Path) -> TetMesh:

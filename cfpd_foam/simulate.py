@@ -77,7 +77,24 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     Args:
         cfg: validated settings (``config.load_config``).
         case: the loaded case (``foam.load_case``).
+
+    If it fails (e.g. particles too large to inject), the wall lists it added to the
+    case's cache are deleted again: they can be large, and such a run is not repeated.
     """
+    from .foam.derived_cache import discard_written, mark_written
+
+    mark = mark_written()
+    try:
+        return _prepare(cfg, case)
+    except BaseException:
+        freed = discard_written(mark)
+        if freed:
+            log.info("removed %.3g MB of wall lists of the failed set-up from the cache",
+                     freed / 1e6)
+        raise
+
+
+def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     mesh = case.mesh
     check_injection_patch(cfg, mesh.patch_names)
     flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)

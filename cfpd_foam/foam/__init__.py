@@ -26,7 +26,7 @@ from ..mesh import (
     wall_candidates,
 )
 from .case import FoamCase, FoamCaseError, read_case, select_time
-from .derived_cache import cache_key, cached_arrays
+from .derived_cache import cache_key, cached_arrays, write_npz
 from .tets import tets_from_polymesh
 from .vertex_values import DIRICHLET_BCS, vertex_gradients, vertex_values
 
@@ -214,31 +214,65 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
     mpath = cache_dir / f"tetmesh-{mkey}.npz"
     fpath = cache_dir / f"fields-{mkey}-{fkey}.npz"
     if use_cache and fkey and mpath.is_file() and fpath.is_file():
-        try:
-            mesh = load_tetmesh(mpath)
-            with np.load(fpath, allow_pickle=False) as z:
-                U_vert, G_vert, U_cells = z["U_vert"], z["G_vert"], z["U_cells"]
-                bc = dict(zip([str(s) for s in z["bc_names"]], [str(s) for s in z["bc_types"]],
-                              strict=True))
-            log.info("mesh and fields from cache %s", cache_dir)
-            return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, U_cells, bc, True,
-                              cache_dir, mkey, fkey)
-        except (OSError, KeyError, ValueError) as exc:
-            log.warning("ignoring unreadable cache %s (%s)", cache_dir, exc)
+        mesh = _cached_tetmesh(mpath)
+        fields = _cached_fields(fpath) if mesh is not None else None
+        if mesh is not None and fields is not None:
+            U_vert, G_vert, U_cells, bc = fields
+            if U_vert.shape[0] == mesh.points.shape[0] and U_cells.shape[0] == mesh.n_tets:
+                log.info("mesh and fields from cache %s", cache_dir)
+                return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, U_cells, bc, True,
+                                  cache_dir, mkey, fkey)
+            _discard(fpath, "its arrays do not fit the cached mesh")
     fc = read_case(case_dir, tname)
-    mesh = load_tetmesh(mpath) if (use_cache and mpath.is_file()) else tetmesh_from_case(fc)
+    mesh = _cached_tetmesh(mpath) if (use_cache and mpath.is_file()) else None
+    if mesh is None:
+        mesh = tetmesh_from_case(fc)
     U_vert, G_vert = vertex_fields(fc, mesh)
     if use_cache:
         try:
             if not mpath.is_file():
                 save_tetmesh(mesh, mpath)
             if fkey:
-                np.savez(fpath, U_vert=U_vert, G_vert=G_vert, U_cells=fc.U.cells[mesh.tet_cell],
-                         bc_names=np.array(list(fc.U.patch_bc)),
-                         bc_types=np.array(list(fc.U.patch_bc.values())))
+                write_npz(fpath, U_vert=U_vert, G_vert=G_vert,
+                          U_cells=fc.U.cells[mesh.tet_cell],
+                          bc_names=np.array(list(fc.U.patch_bc)),
+                          bc_types=np.array(list(fc.U.patch_bc.values())))
         except OSError as exc:
             log.warning("cannot write cache in %s (%s); continuing without", cache_dir, exc)
     return LoadedCase(case_dir, tname, mesh, U_vert, G_vert, fc.U.cells[mesh.tet_cell],
                       fc.U.patch_bc, False, cache_dir if use_cache else None, mkey,
                       fkey or "")
 
+
+
+def _discard(path: Path, why: str) -> None:
+    """Warn about an unusable cache entry and delete it (it is rebuilt)."""
+    log.warning("cache entry %s is unusable (%s): rebuilding it", path, why)
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def _cached_tetmesh(path: Path) -> TetMesh | None:
+    """The cached TetMesh, or None (entry deleted, with a warning) if it cannot be read:
+    a truncated or corrupted file raises anything from OSError to zipfile.BadZipFile."""
+    try:
+        return load_tetmesh(path)
+    except Exception as exc:  # noqa: BLE001 - any failure means: rebuild
+        _discard(path, f"{type(exc).__name__}: {exc}")
+        return None
+
+
+def _cached_fields(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:
+    """(U_vert, G_vert, U_cells, bc) from a cached fields entry, or None as
+    ``_cached_tetmesh``."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            U_vert, G_vert, U_cells = z["U_vert"], z["G_vert"], z["U_cells"]
+            bc = dict(zip([str(s) for s in z["bc_names"]], [str(s) for s in z["bc_types"]],
+                          strict=True))
+        return U_vert, G_vert, U_cells, bc
+    except Exception as exc:  # noqa: BLE001 - any failure means: rebuild
+        _discard(path, f"{type(exc).__name__}: {exc}")
+        return None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -55,18 +56,62 @@ def cached_arrays(cache_dir: Path | None, kind: str, key: str,
                 out = {k: z[k] for k in z.files}
             os.utime(path)          # most recently used: kept by the pruning below
             return out
-        except (OSError, ValueError, KeyError) as exc:
-            log.warning("ignoring unreadable cache entry %s (%s)", path, exc)
+        except Exception as exc:  # noqa: BLE001 - truncated, flipped bytes, not a zip...
+            log.warning("ignoring unreadable cache entry %s (%s: %s); rebuilding it", path,
+                        type(exc).__name__, exc)
+            try:
+                path.unlink(missing_ok=True)
+            except OSError:
+                pass
     out = build()
     try:
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + f".tmp{os.getpid()}.npz")
-        np.savez(tmp, **out)
-        tmp.replace(path)
+        existed = path.is_file()
+        write_npz(path, **out)
+        if not existed:
+            _written.append(path)
         _prune(cache_dir, kind)
     except OSError as exc:
         log.warning("cannot write cache entry %s (%s); continuing without", path, exc)
     return out
+
+
+def write_npz(path: Path, **arrays: np.ndarray) -> None:
+    """``np.savez(path, **arrays)`` atomically: into a temporary file of this process in
+    the same folder, then ``os.replace`` onto ``path`` (readers see the old entry or the
+    new one, never a part).  The temporary file is removed if writing fails."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+# entries this process wrote for the first time (``discard_written``)
+_written: list[Path] = []
+
+
+def mark_written() -> int:
+    """A mark of the entries written so far, for ``discard_written``."""
+    return len(_written)
+
+
+def discard_written(mark: int, prefix: str = "walls-") -> int:
+    """Delete the entries of kinds starting with ``prefix`` that this process wrote after
+    ``mark`` (a failed run leaves no wall lists behind: they can be large).  Returns the
+    number of bytes freed."""
+    freed = 0
+    for p in _written[mark:]:
+        if p.name.startswith(prefix):
+            try:
+                freed += p.stat().st_size
+                p.unlink()
+            except OSError:
+                pass
+    del _written[mark:]
+    return freed
 
 
 def _prune(cache_dir: Path, kind: str) -> None:
@@ -75,3 +120,11 @@ def _prune(cache_dir: Path, kind: str) -> None:
     for old in entries[MAX_PER_KIND:]:
         if ".tmp" not in old.name:
             old.unlink(missing_ok=True)
+    # temporary files of writers that were killed (older than an hour)
+    now = time.time()
+    for tmp in cache_dir.glob("*.tmp*.npz"):
+        try:
+            if now - tmp.stat().st_mtime > 3600:
+                tmp.unlink()
+        except OSError:
+            pass
