@@ -2,9 +2,10 @@
 
 Every array has the particle index as its first axis (N particles).  A
 particle's fate is one of ``ACTIVE`` (still in the domain), ``DEPOSITED``
-(touched a wall patch and stuck, ``patch`` names it) or ``ESCAPED`` (its
-centre left through an open patch, ``patch`` names it).  Nothing else: a
-particle is never "lost".
+(touched a wall patch and stuck, ``patch`` names it), ``ESCAPED`` (its
+centre left through an open patch, ``patch`` names it) or ``INVALID`` (its
+state became non-finite, NaN or inf, in a step: it is stopped at its last finite
+position, ``patch`` -1, and counted apart; never silently kept active).
 
 What a particle does on a boundary patch is one of the patch actions ``DEPOSIT``,
 ``REBOUND``, ``ESCAPE`` or ``REFLECT`` (one int8 per patch; ``patches`` decides which).
@@ -20,7 +21,8 @@ import numpy as np
 ACTIVE = 0
 DEPOSITED = 1
 ESCAPED = 2
-FATE_NAMES = {ACTIVE: "active", DEPOSITED: "deposited", ESCAPED: "escaped"}
+INVALID = 3  # non-finite state (the engine's check in ``drivers.kernels.integrate_and_move``)
+FATE_NAMES = {ACTIVE: "active", DEPOSITED: "deposited", ESCAPED: "escaped", INVALID: "invalid"}
 
 # Patch actions (``patches.patch_interactions``; the values of the patches.<patch>.type entry):
 DEPOSIT = 0  # the particle sticks (fate DEPOSITED) when its surface touches the patch
@@ -49,10 +51,11 @@ class ParticleSet:
         m:       (N,) float64, mass [kg]
         inertia: (N,) float64, moment of inertia about the centre [kg m^2]
         cell:    (N,) int64, index of the tetrahedron holding the centre
-        fate:    (N,) int8, ACTIVE / DEPOSITED / ESCAPED
-        patch:   (N,) int32, patch index of the fate (-1 while active)
+        fate:    (N,) int8, ACTIVE / DEPOSITED / ESCAPED / INVALID
+        patch:   (N,) int32, patch index of the fate (-1 while active and if invalid)
         t_inject:(N,) float64, injection time [s]
-        t_fate:  (N,) float64, time of deposition or escape [s] (NaN while active)
+        t_fate:  (N,) float64, time of deposition, escape or invalid state [s] (NaN while
+                 active)
         rng:     (N,) uint64, per-particle random stream state
     """
 

@@ -24,6 +24,7 @@ from cfpd_foam.particles import (
     DEPOSITED,
     ESCAPE,
     ESCAPED,
+    INVALID,
     REBOUND,
     REFLECT,
     make_particles,
@@ -265,3 +266,42 @@ def test_unwritable_kernel_cache_falls_back(tmp_path, monkeypatch, caplog):
         mod = build.kernels_for(KernelSpec((), (), False, False))
     assert "CFPD_KERNEL_DIR" in caplog.text and str(blocker) in caplog.text
     assert mod.advance_fused is not None and str(blocker) not in mod.__file__
+
+
+@pytest.mark.parametrize("driver", ["fused", "lockstep"])
+def test_non_finite_state_is_fate_invalid(driver):
+    """A flow with NaN at the vertices of the right half of the box (what a diverged field
+    would give if it got past the reader): spheres carried into it by U = 1 mm/s in x get
+    fate INVALID at their last finite state, never stay active with NaN, and the summary's
+    counts add up; spheres that stay in the finite half move on, unchanged by the check."""
+    from cfpd_foam.io.summary import format_summary, summarize
+
+    mesh = box_mesh((8, 2, 2), (0, 0, 0), (SIDE, SIDE, SIDE))
+    P = mesh.points.shape[0]
+    U = np.zeros((P, 3))
+    U[:, 0] = 1e-3
+    U[mesh.points[:, 0] > 0.6 * SIDE] = np.nan
+    flow = build_flow(mesh, U, np.zeros((P, 3, 3)), RHO, MU)
+    x = np.repeat([0.05, 0.3], 50) * SIDE          # 50 start far from the NaN half
+    rng = np.random.default_rng(1)
+    r = np.column_stack([x, SIDE * (0.2 + 0.6 * rng.random((100, 2)))])
+    p = make_particles(r, 1e-7, 1000.0, locate(mesh, r))
+    p.v[:, 0] = 1e-3
+    # 1 um per step (tau_p 2 ns: v = U); 10 steps take the second group from x = 12 um
+    # into the tets of x in [20, 25] um, whose vertices at x = 25 um are NaN
+    dt = 1e-3
+    advance_particles(mesh, flow, p, dt=dt, n_steps=10, driver=driver, rotation=False,
+                      patch_action=np.full(6, ESCAPE, np.int8))
+    first, second = slice(0, 50), slice(50, 100)
+    assert np.all(p.fate[first] == ACTIVE)
+    np.testing.assert_allclose(p.r[first, 0], 0.05 * SIDE + 10e-6, rtol=1e-9)
+    assert np.all(p.fate[second] == INVALID) and np.all(p.patch[second] == -1)
+    for k in ("r", "v", "omega", "q", "t_fate"):
+        assert np.all(np.isfinite(getattr(p, k)[second])), k
+    # stopped at the start of the first step sampled in a tet with NaN vertices
+    # (x = 20 um is on the face between the tets: 20 or 21 um)
+    assert np.all((p.r[second, 0] >= 0.5 * SIDE) & (p.r[second, 0] <= 0.5 * SIDE + 1.5e-6))
+    assert np.all((p.t_fate[second] > 7.9 * dt) & (p.t_fate[second] < 9.1 * dt))
+    s = summarize(p, mesh.patch_names)
+    assert s["active"] == 50 and s["invalid"]["total"] == 50
+    assert "+ invalid 50  ok" in format_summary(s)

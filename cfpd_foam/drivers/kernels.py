@@ -66,7 +66,7 @@ from cfpd_foam.mesh import (
     walk_from,
     wall_gap_bound,
 )
-from cfpd_foam.particles import ACTIVE, DEPOSITED, ESCAPED
+from cfpd_foam.particles import ACTIVE, DEPOSITED, ESCAPED, INVALID
 from cfpd_foam.physics.boundaries import (
     CONTACT_DEPOSITED,
     CONTACT_REJECTED,
@@ -234,6 +234,7 @@ def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy,
     l0, l1, l2, l3 = lam
     q0, q1, q2, q3 = quat
     ox0, oy0, oz0 = rx, ry, rz
+    v_old = (vx, vy, vz, wx, wy, wz)
     if TRACER_RUN:
         vx, vy, vz = ux, uy, uz
         dx, dy, dz = vx * dt, vy * dt, vz * dt
@@ -252,6 +253,13 @@ def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy,
                 cf[C_RSVV], cf[C_RSOD], sch == SCHEME_OVERDAMPED,
                 cf[C_NOISE_R] != 0.0, st_rng)
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
+
+    # ---- non-finite state (NaN / inf from the flow, the forces or the update): fate
+    # INVALID, the particle kept as it was at the start of the step; never counted active
+    if not math.isfinite(dx + dy + dz + vx + vy + vz + wx + wy + wz + q0 + q1 + q2 + q3):
+        return (c, l0, l1, l2, l3, rx, ry, rz, v_old[0], v_old[1], v_old[2], v_old[3],
+                v_old[4], v_old[5], quat[0], quat[1], quat[2], quat[3], gap, st_rng,
+                INVALID, -1, t_now, 0, 0, 0, 0)
 
     # ---- move: walk, patch actions at boundary faces
     x1, y1, z1 = rx + dx, ry + dy, rz + dz

@@ -166,7 +166,7 @@ def _read_points(case_dir: Path) -> np.ndarray:
     pts = np.asarray(f[None], dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise FoamCaseError(f"{p}: expected a list of 3-vectors, got shape {pts.shape}.")
-    return pts
+    return _finite(pts, p, "points", "points")
 
 
 def _read_labels(case_dir: Path, name: str) -> np.ndarray:
@@ -252,8 +252,8 @@ def _read_field(case_dir: Path, time: str, name: str, patches: list[PatchInfo],
         patch_bc[patch.name] = str(entry.get("type", ""))
         if "value" in entry and patch.size > 0:
             patch_values[patch.name] = _as_values(
-                entry["value"], patch.size, shape, p, f"boundaryField/{patch.name}/value"
-            )
+                entry["value"], patch.size, shape, p, f"boundaryField/{patch.name}/value",
+                "faces")
         else:
             patch_values[patch.name] = None
     if rank == 2:
@@ -265,16 +265,32 @@ def _read_field(case_dir: Path, time: str, name: str, patches: list[PatchInfo],
     return FieldData(cells=cells, patch_values=patch_values, patch_bc=patch_bc)
 
 
-def _as_values(value, n: int, shape: tuple[int, ...], path: Path, entry: str) -> np.ndarray:
+def _as_values(value, n: int, shape: tuple[int, ...], path: Path, entry: str,
+               what: str = "cells") -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape == shape:  # uniform
-        return np.broadcast_to(arr, (n, *shape)).copy()
+        return _finite(np.broadcast_to(arr, (n, *shape)).copy(), path, entry, what)
     if arr.shape != (n, *shape):
         raise FoamCaseError(
             f"{path}: entry '{entry}' has shape {arr.shape}, expected ({n}, {shape[0]}). "
             "The field and the mesh do not match; rerun the solver on this mesh."
         )
-    return np.ascontiguousarray(arr)
+    return _finite(np.ascontiguousarray(arr), path, entry, what)
+
+
+def _finite(arr: np.ndarray, path: Path, entry: str, what: str = "cells") -> np.ndarray:
+    """``arr`` (n, ...) unchanged if every value is finite, else FoamCaseError naming the
+    file, the entry and the first rows (cells, faces or points) holding NaN or inf."""
+    bad = ~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        first = ", ".join(str(int(i)) for i in rows[:10]) + (", ..." if rows.size > 10 else "")
+        raise FoamCaseError(
+            f"{path}: entry '{entry}' holds non-finite values (nan or inf) in {rows.size} of "
+            f"{arr.shape[0]} {what} (first, counting from 0: {first}). The solution diverged "
+            "or the file was damaged; rerun the solver (check its log) and write it again."
+        )
+    return arr
 
 
 def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase:

@@ -1,7 +1,8 @@
 """Fate summary of a run: how many particles deposited or escaped, where, and how fast.
 
 ``summarize`` counts fates (total and per patch) and transit times, and checks that every
-injected particle is accounted for: injected = active + deposited + escaped.
+injected particle is accounted for: injected = active + deposited + escaped + invalid (a
+particle whose state became non-finite).
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from ..particles import ACTIVE, DEPOSITED, ESCAPED, ParticleSet
+from ..particles import ACTIVE, DEPOSITED, ESCAPED, INVALID, ParticleSet
 
-_COUNT_KEYS = ("injected", "active", "deposited", "escaped", "transit_time", "deposition_time")
+_COUNT_KEYS = ("injected", "active", "deposited", "escaped", "invalid", "transit_time",
+               "deposition_time")
 
 
 def _times(dt: np.ndarray) -> dict[str, float | int | None]:
@@ -42,23 +44,27 @@ def _per_patch(particles: ParticleSet, fate: int, names: Sequence[str]
 
 def check_fates(particles: ParticleSet, n_patches: int) -> None:
     """Raise AssertionError (with a clear message) unless every particle has a valid fate:
-    fate in {ACTIVE, DEPOSITED, ESCAPED}, patch == -1 iff active, 0 <= patch < n_patches
-    otherwise, and a finite fate time for every particle with a fate."""
+    fate in {ACTIVE, DEPOSITED, ESCAPED, INVALID}, patch == -1 iff active or invalid,
+    0 <= patch < n_patches otherwise, and a finite fate time for every particle with a
+    fate."""
     n = particles.n
     fate, patch = particles.fate, particles.patch
-    n_act, n_dep, n_esc = (int((fate == f).sum()) for f in (ACTIVE, DEPOSITED, ESCAPED))
-    if n_act + n_dep + n_esc != n:
-        bad = np.unique(fate[~np.isin(fate, (ACTIVE, DEPOSITED, ESCAPED))])
+    fates = (ACTIVE, DEPOSITED, ESCAPED, INVALID)
+    n_act, n_dep, n_esc, n_inv = (int((fate == f).sum()) for f in fates)
+    if n_act + n_dep + n_esc + n_inv != n:
+        bad = np.unique(fate[~np.isin(fate, fates)])
         raise AssertionError(
             f"particle bookkeeping broken: injected {n} != active {n_act} + deposited {n_dep} "
-            f"+ escaped {n_esc}; unknown fate values {bad.tolist()}. This is a bug in the "
-            "engine, please report it."
+            f"+ escaped {n_esc} + invalid {n_inv}; unknown fate values {bad.tolist()}. This "
+            "is a bug in the engine, please report it."
         )
     done = fate != ACTIVE
-    if np.any(patch[~done] != -1):
-        raise AssertionError(f"{int(np.sum(patch[~done] != -1))} active particles have a patch "
-                             "index (expected -1). This is a bug in the engine.")
-    bad = done & ((patch < 0) | (patch >= n_patches))
+    no_patch = (fate == ACTIVE) | (fate == INVALID)
+    if np.any(patch[no_patch] != -1):
+        raise AssertionError(f"{int(np.sum(patch[no_patch] != -1))} active or invalid "
+                             "particles have a patch index (expected -1). This is a bug in "
+                             "the engine.")
+    bad = ~no_patch & ((patch < 0) | (patch >= n_patches))
     if bad.any():
         raise AssertionError(
             f"{int(bad.sum())} deposited/escaped particles have no valid patch index (in [0, "
@@ -90,9 +96,11 @@ def summarize(particles: ParticleSet, patch_names: Sequence[str],
     esc_counts, esc_times = _per_patch(particles, ESCAPED, names)
     n_dep, n_esc = sum(dep_counts.values()), sum(esc_counts.values())
     n_act = int((particles.fate == ACTIVE).sum())
-    if n != n_act + n_dep + n_esc:  # per-patch counts must add up as well
+    n_inv = int((particles.fate == INVALID).sum())
+    if n != n_act + n_dep + n_esc + n_inv:  # per-patch counts must add up as well
         raise AssertionError(f"injected {n} != active {n_act} + deposited {n_dep} + escaped "
-                             f"{n_esc} (per-patch counts). This is a bug, please report it.")
+                             f"{n_esc} + invalid {n_inv} (per-patch counts). This is a bug, "
+                             "please report it.")
 
     def frac(c: int) -> float:
         return c / n if n else 0.0
@@ -102,6 +110,8 @@ def summarize(particles: ParticleSet, patch_names: Sequence[str],
         "active": n_act,
         "deposited": {"total": n_dep, "fraction": frac(n_dep), "per_patch": dep_counts},
         "escaped": {"total": n_esc, "fraction": frac(n_esc), "per_patch": esc_counts},
+        # state became non-finite (NaN / inf) during the run: stopped there, counted apart
+        "invalid": {"total": n_inv, "fraction": frac(n_inv)},
         "transit_time": esc_times,
         "deposition_time": dep_times,
         "patch_names": names,
@@ -154,9 +164,14 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         med = _fmt_t(t["median"]) if t else "-"
         lines.append(f"  {fate:<10} {patch:<{wp}} {c:>9d} {pct(c):>8}   {mean:>10} {med:>12}")
     a, d, e = summary["active"], summary["deposited"]["total"], summary["escaped"]["total"]
+    inv = summary.get("invalid", {}).get("total", 0)
+    if inv:
+        lines.append(f"  {'invalid':<10} {'':<{wp}} {inv:>9d} {pct(inv):>8}   "
+                     f"{'-':>10} {'-':>12}   (non-finite state)")
     lines.append("  " + "-" * (len(head) - 2))
     lines.append(f"  check: injected {n} = active {a} + deposited {d} + escaped {e}"
-                 + ("  ok" if n == a + d + e else "  MISMATCH"))
+                 + (f" + invalid {inv}" if inv else "")
+                 + ("  ok" if n == a + d + e + inv else "  MISMATCH"))
     extra = [(k, v) for k, v in summary.items() if k not in (*_COUNT_KEYS, "patch_names")]
     for k, v in extra:
         if isinstance(v, (str, int, float, bool)) or v is None:
