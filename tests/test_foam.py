@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -227,4 +228,161 @@ def _hex_case(root: Path) -> Path:
 def test_not_tetrahedral(tmp_path):
     case = _hex_case(tmp_path / "hex")
     with pytest.raises(FoamCaseError, match=r"not purely tetrahedral \(1 hexahedra of 1 cells\)"):
+        read_case(case)
+
+
+# ---------------------------------------------------- damaged files: counts, NaN, gzip
+def _tet_case(root: Path, u_rows: str = "(1 0 0)", u_count: int = 1, gz: bool = False
+              ) -> Path:
+    """A one-tetrahedron ASCII case written by hand (U and grad(U) at time 1)."""
+    pm = root / "constant" / "polyMesh"
+    pm.mkdir(parents=True)
+    (root / "system").mkdir()
+    (root / "1").mkdir()
+    hdr = "FoamFile {{ version 2.0; format ascii; class {cls}; object {obj}; }}\n"
+    (root / "system" / "controlDict").write_text(hdr.format(cls="dictionary", obj="controlDict"))
+    files = {
+        pm / "points": hdr.format(cls="vectorField", obj="points")
+        + "4 ( (0 0 0) (1 0 0) (0 1 0) (0 0 1) )\n",
+        pm / "faces": hdr.format(cls="faceList", obj="faces")
+        + "4 ( 3(0 2 1) 3(0 1 3) 3(0 3 2) 3(1 2 3) )\n",
+        pm / "owner": hdr.format(cls="labelList", obj="owner") + "4 (0 0 0 0)\n",
+        pm / "neighbour": hdr.format(cls="labelList", obj="neighbour") + "0 ()\n",
+        pm / "boundary": hdr.format(cls="polyBoundaryMesh", obj="boundary")
+        + "1 ( walls { type wall; nFaces 4; startFace 0; } )\n",
+        root / "1" / "U": hdr.format(cls="volVectorField", obj="U")
+        + f"dimensions [0 1 -1 0 0 0 0];\ninternalField nonuniform List<vector> {u_count}\n"
+        + f"(\n{u_rows}\n)\n;\nboundaryField {{ walls {{ type fixedValue; value nonuniform "
+        + "List<vector> 4 ((0 0 0) (0 0 0) (0 0 0) (0 0 0)); } }\n",
+        root / "1" / "grad(U)": hdr.format(cls="volTensorField", obj="grad(U)")
+        + "dimensions [0 0 -1 0 0 0 0];\ninternalField uniform (0 0 0 0 0 0 0 0 0);\n"
+        + "boundaryField { walls { type calculated; value uniform (0 0 0 0 0 0 0 0 0); } }\n",
+    }
+    for p, text in files.items():
+        if gz:
+            import gzip
+
+            p.with_name(p.name + ".gz").write_bytes(gzip.compress(text.encode()))
+        else:
+            p.write_text(text)
+    return root
+
+
+def test_tiny_tet_case_reads(tmp_path):
+    fc = read_case(_tet_case(tmp_path / "t"))
+    assert fc.n_cells == 1 and fc.U.cells.tolist() == [[1.0, 0.0, 0.0]]
+    assert read_case(_tet_case(tmp_path / "g", gz=True)).n_cells == 1
+
+
+@pytest.mark.parametrize("gz", [False, True])
+@pytest.mark.parametrize("rows, count, words", [
+    ("(1 0 0)", 3, "announces 3 rows but the list holds 1"),
+    ("(1 0 0) (1 0 0)", 1, "announces 1 rows but the list holds 2"),
+])
+def test_ascii_count_mismatch_names_file_and_counts(tmp_path, gz, rows, count, words):
+    case = _tet_case(tmp_path / "t", u_rows=rows, u_count=count, gz=gz)
+    with pytest.raises(FoamCaseError, match=words) as e:
+        read_case(case)
+    assert f"1/U{'.gz' if gz else ''}: entry 'internalField'" in str(e.value)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_ascii_values_name_file_and_cells(tmp_path, value):
+    case = _tet_case(tmp_path / "t", u_rows=f"(1 {value} 0)")
+    with pytest.raises(FoamCaseError, match=r"1/U: entry 'internalField' holds non-finite "
+                       r"values \(nan or inf\) in 1 of 1 cells \(first, counting from 0: 0\)"):
+        read_case(case)
+
+
+def test_damaged_gzip_and_empty_files(tmp_path):
+    case = _tet_case(tmp_path / "t", gz=True)
+    u = case / "1" / "U.gz"
+    u.write_bytes(u.read_bytes()[:-20])
+    with pytest.raises(FoamCaseError, match=r"U.gz: damaged gzip file"):
+        read_case(case)
+    case = _tet_case(tmp_path / "e")
+    (case / "constant" / "polyMesh" / "owner").write_text("")
+    with pytest.raises(FoamCaseError, match=r"polyMesh/owner: the file is empty"):
+        read_case(case)
+
+
+def _binary_list(path: Path) -> tuple[bytes, int, int]:
+    """(content, offset of the first row, count) of the first binary list of a file."""
+    data = path.read_bytes()
+    m = re.search(rb"(?:internalField\s+nonuniform\s+List<\w+>\s+|\n)(\d+)\s*\(",
+                  data[data.index(b"FoamFile"):])
+    off = data.index(b"FoamFile") + m.end()
+    return data, off, int(m.group(1))
+
+
+@pytest.mark.parametrize("name, row", [("0.5/U", 24), ("0.5/grad(U)", 72),
+                                       ("constant/polyMesh/points", 24)])
+def test_binary_non_finite_values_name_file_and_first_cells(pipe_case, tmp_path, name, row):
+    case = copy_case(pipe_case, tmp_path / "c")
+    path = case / name
+    data, off, n = _binary_list(path)
+    bad = bytearray(data)
+    for k in (7, 11):          # rows 7 and 11: one value each
+        bad[off + k * row:off + k * row + 8] = np.array([np.nan]).tobytes()
+    path.write_bytes(bytes(bad))
+    with pytest.raises(FoamCaseError, match=r"non-finite values \(nan or inf\) in 2 of "
+                       rf"{n} \w+ \(first, counting from 0: 7, 11\)") as e:
+        read_case(case)
+    assert str(path) in str(e.value)
+
+
+@pytest.mark.parametrize("name", ["0.5/U", "0.5/grad(U)", "constant/polyMesh/points",
+                                  "constant/polyMesh/faces", "constant/polyMesh/owner",
+                                  "constant/polyMesh/neighbour"])
+@pytest.mark.parametrize("damage", ["truncated", "rows removed"])
+def test_binary_short_lists_name_the_file(pipe_case, tmp_path, name, damage):
+    """A binary file cut short (a copy interrupted) or with rows missing (fewer than its
+    header count) is an error naming the file and the counts, at once."""
+    case = copy_case(pipe_case, tmp_path / "c")
+    path = case / name
+    data, off, n = _binary_list(path)
+    if damage == "truncated":
+        path.write_bytes(data[:off + (len(data) - off) // 2])
+        words = r"the file ends after \d+ \(it is \d+ bytes short: truncated\)"
+    else:
+        path.write_bytes(data[:off] + data[off + 96:])
+        # (the last list of a file: the file then ends early)
+        words = r"(does not end after the \d+ rows its header announces|file ends after)"
+    with pytest.raises(FoamCaseError, match=re.escape(path.name) + rf": entry .*: .*{words}"):
+        read_case(case)
+
+
+@pytest.mark.slow
+def test_channel_u_with_fewer_rows_does_not_hang(channel_case, tmp_path):
+    """The issue's case: the channel's U.gz with 50 rows removed (header count kept) made
+    foamlib spin at 100 % CPU for ever; now an error naming the file and both counts,
+    found before the slow parse."""
+    import gzip
+    import time
+
+    from cfpd_foam.foam.case import _foam_file
+
+    t = list_times(channel_case)[-1]
+    lines = gzip.decompress((channel_case / t / "U.gz").read_bytes()).split(b"\n")
+    start = lines.index(b"(") + 1
+    u = tmp_path / t / "U.gz"
+    u.parent.mkdir()
+    u.write_bytes(gzip.compress(b"\n".join(lines[:start] + lines[start + 50:])))
+    t0 = time.perf_counter()
+    with pytest.raises(FoamCaseError, match=r"U.gz: entry 'internalField': the header "
+                       r"announces 47839 rows but the list holds 47789"):
+        _foam_file(tmp_path / t / "U")
+    assert time.perf_counter() - t0 < 10.0
+
+
+@pytest.mark.parametrize("name, old, new", [
+    ("points", "4 (", "5 ("), ("faces", "4 (", "3 ("), ("owner", "4 (", "6 ("),
+    ("neighbour", "0 ()", "2 ()"), ("points", "(0 0 1) )", "(0 0 1)"),
+])
+def test_ascii_mesh_count_mismatch(tmp_path, name, old, new):
+    case = _tet_case(tmp_path / "t")
+    p = case / "constant" / "polyMesh" / name
+    p.write_text(p.read_text().replace(old, new))
+    with pytest.raises(FoamCaseError, match=rf"polyMesh/{name}: entry '{name}': the "
+                       r"(header announces \d+ rows but the list holds \d+|file ends inside)"):
         read_case(case)

@@ -89,12 +89,42 @@ _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def _foam_file(path: Path):
+    """(foamlib file, path) of ``path`` or ``path.gz``, its list sizes checked first
+    (``listcheck``: a count that does not match would make foamlib hang); (None, path)
+    if neither exists."""
     from foamlib import FoamFieldFile, FoamFile
+
+    from .listcheck import check_field_lists, check_mesh_lists, read_bytes
 
     for p in (path, path.with_name(path.name + ".gz")):
         if p.is_file():
-            return (FoamFieldFile(p) if p.parent.name != "polyMesh" else FoamFile(p)), p
+            mesh_file = p.parent.name == "polyMesh"
+            data = read_bytes(p)
+            if not data.strip():
+                raise FoamCaseError(f"{p}: the file is empty. Write it again (rerun the "
+                                    f"{'mesh conversion' if mesh_file else 'solver'}).")
+            if mesh_file:
+                if path.name != "boundary":
+                    check_mesh_lists(p, data)
+                return FoamFile(p), p
+            check_field_lists(p, data)
+            return FoamFieldFile(p), p
+        if p.exists():
+            raise FoamCaseError(f"{p}: is not a file. Expected an OpenFOAM file there.")
     return None, path
+
+
+def _parsed(f, p: Path, get):
+    """``get(f)`` with foamlib's parse errors turned into a FoamCaseError naming ``p``."""
+    try:
+        return get(f)
+    except FoamCaseError:
+        raise
+    except Exception as exc:  # foamlib raises its own decode errors (and others)
+        raise FoamCaseError(
+            f"{p}: cannot be parsed ({type(exc).__name__}: {str(exc)[:300]}). The file is "
+            "damaged or not an OpenFOAM file; write it again."
+        ) from None
 
 
 def list_times(case_dir: str | Path) -> list[str]:
@@ -163,7 +193,9 @@ def select_time(case_dir: str | Path, time: str | float | None = None) -> str:
 
 def _read_points(case_dir: Path) -> np.ndarray:
     f, p = _foam_file(case_dir / "constant" / "polyMesh" / "points")
-    pts = np.asarray(f[None], dtype=np.float64)
+    if f is None:
+        raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    pts = _parsed(f, p, lambda f: np.asarray(f[None], dtype=np.float64))
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise FoamCaseError(f"{p}: expected a list of 3-vectors, got shape {pts.shape}.")
     return _finite(pts, p, "points", "points")
@@ -173,7 +205,7 @@ def _read_labels(case_dir: Path, name: str) -> np.ndarray:
     f, p = _foam_file(case_dir / "constant" / "polyMesh" / name)
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
-    return np.asarray(f[None], dtype=np.int64).ravel()
+    return _parsed(f, p, lambda f: np.asarray(f[None], dtype=np.int64).ravel())
 
 
 def _read_faces(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +213,7 @@ def _read_faces(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     f, p = _foam_file(case_dir / "constant" / "polyMesh" / "faces")
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
-    data = f[None]
+    data = _parsed(f, p, lambda f: f[None])
     if (isinstance(data, tuple) and len(data) == 2 and isinstance(data[0], np.ndarray)
             and str(f.class_) == "faceCompactList"):
         # binary faceCompactList: (offsets (F+1,), flat point labels)
@@ -200,14 +232,20 @@ def _read_boundary(case_dir: Path) -> list[PatchInfo]:
     f, p = _foam_file(case_dir / "constant" / "polyMesh" / "boundary")
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
-    raw = f[None]
+    raw = _parsed(f, p, lambda f: f[None])
     items = raw.items() if isinstance(raw, dict) else raw
     patches = []
-    for item in items:
-        name, d = item
-        patches.append(
-            PatchInfo(str(name), str(d["type"]), int(d["startFace"]), int(d["nFaces"]))
-        )
+    try:
+        for item in items:
+            name, d = item
+            patches.append(
+                PatchInfo(str(name), str(d["type"]), int(d["startFace"]), int(d["nFaces"]))
+            )
+    except (TypeError, ValueError, KeyError) as exc:
+        raise FoamCaseError(
+            f"{p}: expected a list of patches 'name {{ type ...; nFaces N; startFace S; }}' "
+            f"({type(exc).__name__}: {exc}). The file is damaged; regenerate the mesh."
+        ) from None
     return patches
 
 
