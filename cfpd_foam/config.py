@@ -245,7 +245,8 @@ SCHEMA: tuple[Entry, ...] = (
        "update, any deltaT) | overdamped (deltaT >> tau_p)", word(INTEGRATORS)),
     _e("nParticles", "1000", "", "number of particles (injection type file: one per row, "
        "this entry is ignored)", integer(1), "n_particles"),
-    _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks", integer(0)),
+    _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks",
+       integer(0, 2**63 - 1)),
     _e("deltaT", "1e-3", "s", "particle time step", number(0.0, unit="s"), "delta_t"),
     _e("endTime", "1", "s", "time at which the run stops (particles move from injection.time "
        "to endTime; the run stops earlier once every particle has deposited or escaped)",
@@ -737,10 +738,13 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
             "deltaT."
         )
     max_steps = get("maxSteps")
-    if _n_steps(duration, delta_t) > max_steps:
+    # (a ratio beyond the float range, e.g. deltaT 1e-320, is inf steps: not an int)
+    n_steps = _n_steps(duration, delta_t) if math.isfinite(duration / delta_t) else math.inf
+    if n_steps > max_steps:
+        shown = f"{n_steps}" if n_steps != math.inf else "more than 1e308"
         raise ConfigError(
             f"{ctx.where('maxSteps')}: entries ('endTime' - 'injection.time') / 'deltaT' = "
-            f"{duration:g} / {delta_t:g} = {_n_steps(duration, delta_t)} steps exceed "
+            f"{duration:g} / {delta_t:g} = {shown} steps exceed "
             f"'maxSteps' ({max_steps}). Raise maxSteps if you mean it, or increase deltaT or "
             "decrease endTime."
         )

@@ -101,12 +101,14 @@ def number(lo: float | None = None, strict: bool = True, hi: float | None = None
     return parse
 
 
-def integer(lo: int) -> Validator:
-    """A validator of an integer >= lo (``4`` and ``4.0`` pass, ``4.5`` does not)."""
+def integer(lo: int, hi: int | None = None) -> Validator:
+    """A validator of an integer >= lo (and <= hi if given; ``4`` and ``4.0`` pass, ``4.5``,
+    nan and inf do not)."""
 
     def parse(x: Any) -> int:
-        what = f"an integer >= {lo}"
-        if not is_number(x) or float(x) != int(x) or int(x) < lo:
+        what = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
+        if (not is_number(x) or not math.isfinite(float(x)) or float(x) != int(x)
+                or int(x) < lo or (hi is not None and int(x) > hi)):
             raise Bad(what)
         return int(x)
 

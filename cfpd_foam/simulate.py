@@ -283,11 +283,34 @@ def start_kernels(job: Job, threads: int | None = None) -> None:
     _advance(job, 0, job.cfg.injection.time)
 
 
+def check_threads(threads: int | None) -> int | None:
+    """The thread count to use: None (numba's default, all cores) or an int in
+    [1, numba.config.NUMBA_NUM_THREADS]; more than that is capped with a warning (numba
+    cannot start more threads than it was configured with), less than 1 is a ConfigError.
+    """
+    if threads is None:
+        return None
+    import numba
+
+    most = int(numba.config.NUMBA_NUM_THREADS)
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise cfgmod.ConfigError(
+            f"--threads {threads}: expected a number of threads from 1 to {most} (the "
+            "cores numba found on this machine). Omit --threads to use all of them."
+        )
+    if threads > most:
+        log.warning("--threads %d: this machine gives numba %d threads; using %d (set "
+                    "NUMBA_NUM_THREADS to allow more)", threads, most, most)
+        return most
+    return int(threads)
+
+
 def _set_threads(threads: int | None) -> None:
+    threads = check_threads(threads)
     if threads:
         import numba
 
-        numba.set_num_threads(int(threads))
+        numba.set_num_threads(threads)
 
 
 def _advance(job: Job, n_steps: int, t0: float) -> None:

@@ -103,7 +103,7 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     from .io.summary import summarize, write_summary
     from .io.trajectory import mark_fates, new_trajectory, record, track_selection
     from .io.vtk import write_positions_series, write_tracks
-    from .simulate import prepare, run, start_kernels
+    from .simulate import check_threads, prepare, run, start_kernels
 
     timings = {}
     from .foam.case import check_case_dir
@@ -113,6 +113,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     cfg = cfgmod.load_config(case, overrides)
     for note in cfg.notes:
         log.info("%s", note)
+    threads = check_threads(threads)
+    _check_memory(cfg, overrides or {})
     loaded = load_case(case, cfg.time, use_cache=use_cache)
     timings["read_case_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -183,6 +185,32 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     return run_dir, summary
 
 
+def _check_memory(cfg: cfgmod.TrackConfig, overrides: dict) -> None:
+    """Refuse a run that would not fit in memory (``memory.check_run_memory``), before
+    the case is read; injection type file: the number of rows decides (checked later)."""
+    from .memory import check_run_memory
+
+    if cfg.injection.type == "file":
+        return
+    n = cfg.n_particles
+    n_out = int(np.ceil((cfg.end_time - cfg.injection.time) / cfg.write_interval - 1e-9)) + 2
+    tracked = min(n, cfg.output.max_track_particles)
+    where = ("command-line option --n / --set nParticles" if "nParticles" in overrides
+             else cfg.source)
+    check_run_memory(n, tracked, n_out, where)
+
+
+def permission_message(exc: PermissionError, case: Path) -> str:
+    """What to say when a file or folder of the run cannot be written (a read-only case)."""
+    where = Path(exc.filename) if exc.filename else Path(case)
+    folder = where if where.is_dir() else where.parent
+    return (f"{where}: permission denied ({exc.strerror or exc}). The run writes its "
+            f"results into the case, under {Path(case) / 'postProcessing' / 'cfpd'}, and "
+            f"{folder} is not writable for you. Make it writable, or copy the case to a "
+            "folder you can write to (e.g. cp -r CASE ~/CASE; the solved time folder, "
+            "constant/ and system/ are enough) and run there.")
+
+
 def format_diagnostics(d: dict) -> str:
     """One line per particle diagnostic at injection (tau_p, dt/tau_p, Re_p, St)."""
     if "tau_p_s" not in d:
@@ -214,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
                                     progress_bar=not args.no_progress and sys.stderr.isatty())
     except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except PermissionError as exc:
+        print(f"error: {permission_message(exc, args.case)}", file=sys.stderr)
         return 2
     print(format_summary(summary))
     print(format_diagnostics(summary.get("particles", {})))

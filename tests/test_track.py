@@ -198,3 +198,63 @@ def test_channel_gravitational_deposition(channel_case, channel_loaded):
     assert 0.2 < f_ref < 0.8
     assert f == pytest.approx(f_ref, abs=5 * math.sqrt(f_ref * (1 - f_ref) / p.n) + 0.01)
     assert s["active"] == 0 or s["active"] < 0.01 * p.n
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--threads", "-1"], "--threads -1: expected a number of threads from 1 to"),
+    (["--threads", "0"], "--threads 0: expected a number of threads from 1 to"),
+    (["--dt", "1e-320"], "more than 1e308 steps exceed 'maxSteps'"),
+    (["--end-time", "1e308"], "more than 1e308 steps exceed 'maxSteps'"),
+    (["--n", "1000000000"], "this machine has"),
+    (["--set", "nParticles=nan"], "entry 'nParticles': expected an integer >= 1"),
+    (["--set", "seed=1e30"], "entry 'seed': expected an integer in [0, 9223372036854775807]"),
+    (["--set", "nParticles=50; endTime 0.01"], "Give each entry its own --set"),
+])
+def test_cli_absurd_values_are_clear_errors(pipe_case, capsys, argv, words):
+    """Issue 11, defect 8: each of these was a raw traceback (OverflowError, MemoryError,
+    ValueError) or silently dropped a value; now exit code 2 and one clear line, before the
+    case is read."""
+    rc = main([str(pipe_case), *argv, "-q", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("error: ") and words in err
+    assert "Traceback" not in err
+
+
+def test_more_threads_than_cores_is_capped_with_a_warning(caplog):
+    import numba
+
+    from cfpd_foam.simulate import check_threads
+
+    most = numba.config.NUMBA_NUM_THREADS
+    assert check_threads(most + 98) == most and "using" in caplog.text
+    assert check_threads(1) == 1 and check_threads(None) is None
+
+
+def test_memory_estimate_refuses_with_the_figures():
+    from cfpd_foam.config import ConfigError
+    from cfpd_foam.memory import BYTES_PER_PARTICLE, check_run_memory
+
+    need = check_run_memory(10**5, 10**4, 101, "here", available=16 * 10**9)
+    assert need == BYTES_PER_PARTICLE * 10**5 + 90 * 10**4 * 101
+    with pytest.raises(ConfigError) as e:
+        check_run_memory(10**9, 10**4, 101, "constant/trackProperties", available=16 * 10**9)
+    msg = str(e.value)
+    assert "constant/trackProperties: entry 'nParticles' (1,000,000,000)" in msg
+    assert "needs about 1 TB" in msg and "16 GB available" in msg
+    assert "at most about 15,000,000 particles" in msg
+
+
+def test_read_only_case_is_a_clear_error(pipe_case, monkeypatch, capsys):
+    """A case the user may not write to (root ignores permissions, so the refusal of the
+    run folder is simulated where the operating system would raise it)."""
+    from cfpd_foam.io import rundir
+
+    def refuse(case, name=None, overwrite=False):
+        target = rundir.runs_root(case)
+        raise PermissionError(13, "Permission denied", str(target))
+
+    monkeypatch.setattr(rundir, "new_run_dir", refuse)
+    rc = main([str(pipe_case), "--n", "10", "--end-time", "0.002", "-q", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "permission denied" in err and "copy the case" in err
+    assert "postProcessing/cfpd" in err and "Traceback" not in err
