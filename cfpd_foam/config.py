@@ -695,11 +695,17 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
         ConfigError naming the file, the entry, what was expected and what to do.
     """
     case = Path(case_dir)
+    if case.is_file():
+        raise ConfigError(f"{case}: is a file, not a case folder. Give the path of an "
+                          "OpenFOAM case (the folder holding constant/ and system/).")
     if not case.is_dir():
         raise ConfigError(f"{case}: case directory not found. Give the path of an OpenFOAM "
                           "case (the folder holding constant/ and system/).")
     file = Path(path) if path is not None else case / TRACK_PROPERTIES
     exists = file.is_file()
+    if file.exists() and not exists:
+        raise ConfigError(f"{file}: is a folder, not a settings file. Remove it, or write "
+                          "the settings there (`python -m cfpd_foam.config --example`).")
     raw = read_dictionary(file) if exists else {}
     raw, given = apply_overrides(raw, overrides)
     ctx = _Ctx(file, case, exists, given)
@@ -749,6 +755,11 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
             "decrease endTime."
         )
     write_interval = get("writeInterval")
+    if write_interval is not None and write_interval > duration:
+        # beyond the run (e.g. 1e308): outputs at the injection and at the end only
+        notes.append(f"writeInterval {write_interval:g} s exceeds the run ({duration:g} s): "
+                     "output at the start and the end only")
+        write_interval = max(duration, delta_t)
     if write_interval is None:
         write_interval = max(duration / 100.0, delta_t)
     elif write_interval < delta_t * (1 - 1e-9):
@@ -824,6 +835,8 @@ def _injection(ctx: _Ctx, v: dict[str, Any]) -> InjectionConfig:
             path = ctx.case / path
         if path.suffix.lower() not in POSITION_FILE_SUFFIXES:
             raise _fail(ctx, "injection.file", "a .csv, .txt or .npy file", v["file"])
+        if path.is_dir():
+            raise _fail(ctx, "injection.file", f"a file, but {path} is a folder", v["file"])
         if not path.is_file():
             raise _fail(ctx, "injection.file", f"an existing file (relative to the case "
                         f"{ctx.case}); {path} does not exist", v["file"])

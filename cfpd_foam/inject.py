@@ -221,8 +221,11 @@ def read_positions(path: Path) -> np.ndarray:
             skip = 0 if _is_numeric_row(first) else 1
             arr = np.loadtxt(path, delimiter="," if "," in first else None, skiprows=skip,
                              ndmin=2)
-    except ValueError as exc:
-        raise InjectionError(f"{path}: cannot read positions ({exc}). Expected x,y,z per line.")\
+    except (ValueError, OSError, EOFError) as exc:
+        expected = ("a .npy file of an (N, 3) float array [m] (numpy.save)"
+                    if path.suffix == ".npy" else "x,y,z per line [m]")
+        why = ("not a numeric .npy array" if "pickle" in str(exc) else str(exc))
+        raise InjectionError(f"{path}: cannot read positions ({why}). Expected {expected}.")\
             from None
     arr = np.asarray(arr, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 3:

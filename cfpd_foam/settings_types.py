@@ -265,7 +265,13 @@ def read_dictionary(path: str | Path) -> dict[str, Any]:
 
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8", errors="replace")
+        data = path.read_bytes()
+        if b"\x00" in data:
+            raise ConfigError(f"{path}: is not a text file (it holds binary data). Expected "
+                              "an OpenFOAM dictionary of 'keyword value;' entries.")
+        text = data.decode("utf-8", errors="replace")
+    except ConfigError:
+        raise
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found.") from None
     except IsADirectoryError:

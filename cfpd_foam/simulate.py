@@ -29,7 +29,7 @@ from .inject import (
 )
 from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
-from .particles import ACTIVE, SOLID_SPHERE_J, ParticleSet, make_particles
+from .particles import ACTIVE, PATCH_ACTION_NAMES, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
 from .physics.parts import RunContext
 from .physics.resistance import relaxation_time, stokes_drag
@@ -100,6 +100,17 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
     kind, en, et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
                                       patch_fluxes(mesh, case.U_vert))
+    wall_mask = contact_mask(kind)
+    if cfg.injection.type == "patch" and cfg.model != "tracer":
+        ip = mesh.patch_names.index(cfg.injection.patch)
+        if wall_mask[ip]:
+            raise cfgmod.ConfigError(
+                f"{cfg.source}: entry 'injection.patch' ({cfg.injection.patch}): particles "
+                f"are injected on this patch, but it acts as a wall "
+                f"({PATCH_ACTION_NAMES[int(kind[ip])]}, patches.<patch>.type or its type "
+                f"'{mesh.patch_types[ip]}'), so every particle would start touching it. Inject "
+                "on an open patch (an inlet), or make this one escape or reflect."
+            )
     rng = np.random.default_rng(cfg.seed)
     # radius bound for the wall lists: sample the diameter distribution generously
     if cfg.model == "tracer":
@@ -112,7 +123,6 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         else:
             dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
-    wall_mask = contact_mask(kind)
     # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))

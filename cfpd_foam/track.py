@@ -168,6 +168,10 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         "timings": timings, "settings": cfgmod.config_as_dict(cfg),
     }
     summary = summarize(p, loaded.mesh.patch_names, extra)
+    if summary["invalid"]["total"]:
+        log.warning("%d particles ended with a non-finite state (fate 'invalid'): check the "
+                    "settings (particle density and size, viscosity, deltaT) and the flow",
+                    summary["invalid"]["total"])
     t3 = time.perf_counter()
     if cfg.output.tracks:
         write_tracks(run_dir / "tracks.vtp", traj, p, loaded.mesh.patch_names)
@@ -240,7 +244,12 @@ def main(argv: list[str] | None = None) -> int:
         run_dir, summary = run_case(args.case, overrides_from_args(args), args.overwrite,
                                     args.threads, not args.no_cache,
                                     progress_bar=not args.no_progress and sys.stderr.isatty())
-    except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError) as exc:
+    except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError,
+            NotADirectoryError) as exc:
+        if isinstance(exc, OSError) and exc.filename:   # a file where a folder must go
+            exc = (f"{exc.filename}: {exc.strerror}: a file is in the way of the run "
+                   f"folders ({Path(args.case) / 'postProcessing' / 'cfpd'}/<run>/). Move or "
+                   "rename it.")
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except PermissionError as exc:

@@ -217,7 +217,7 @@ def test_unknown_entry_names_file_entry_and_valid_ones(case):
     ("deltaT fast;", "deltaT", "positive number"),
     ("nParticles 2.5;", "nParticles", "integer"),
     ("nParticles 0;", "nParticles", "integer >= 1"),
-    ("seed -1;", "seed", "integer >= 0"),
+    ("seed -1;", "seed", "integer in [0, "),
     ("model inertail;", "model", "tracer | inertial | brownian"),
     ("integrator rk4;", "integrator", "auto | exact | overdamped"),
     ("temperature 0;", "temperature", "positive"),

@@ -135,6 +135,9 @@ def list_times(case_dir: str | Path) -> list[str]:
 
 
 def check_case_dir(case_dir: Path) -> None:
+    if case_dir.is_file():
+        raise FoamCaseError(f"{case_dir}: is a file, not a folder. Give the path of the "
+                            "OpenFOAM case folder (the one that holds system/ and constant/).")
     if not case_dir.is_dir():
         raise FoamCaseError(f"{case_dir}: no such directory. Give the path of an OpenFOAM case.")
     if not (case_dir / "system" / "controlDict").is_file():
