@@ -459,3 +459,29 @@ def test_set_single_values_still_parse(case):
     cfg = load_config(case, {"nParticles": "50;", "particle.diameter":
                              "{ distribution logNormal; median 1e-6; sigma 0.5; }"})
     assert cfg.n_particles == 50 and cfg.particle.diameter.distribution == "logNormal"
+
+
+def test_settings_path_mistakes(case, tmp_path):
+    """A case path that is a file, a trackProperties that is a folder or binary data, an
+    injection file that is a folder: errors saying so (not defaults, not 'not found')."""
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ConfigError, match="is a file, not a case folder"):
+        load_config(f)
+    (case / C.TRACK_PROPERTIES).mkdir(parents=True)
+    assert "is a folder, not a settings file" in error(case)
+    (case / C.TRACK_PROPERTIES).rmdir()
+    (case / C.TRACK_PROPERTIES).write_bytes(b"model \x00\x9f\x00;")
+    assert "is not a text file" in error(case)
+    (case / "pos.csv").mkdir()
+    msg = error(case, 'injection { type file; file "pos.csv"; }\n')
+    assert "entry 'injection.file'" in msg and "is a folder" in msg
+
+
+def test_absurd_times_are_errors_or_capped(case):
+    for over in ({"deltaT": "1e-320"}, {"endTime": "1e308"}):
+        assert "more than 1e308 steps exceed 'maxSteps'" in error(case, overrides=over)
+    assert "expected an integer >= 1" in error(case, overrides={"nParticles": "nan"})
+    assert "integer in [0, 9223372036854775807]" in error(case, overrides={"seed": "1e30"})
+    cfg = load_config(case, {"writeInterval": "1e308"})     # outputs at start and end
+    assert cfg.write_interval == cfg.end_time and any("exceeds the run" in n for n in cfg.notes)

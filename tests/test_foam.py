@@ -386,3 +386,9 @@ def test_ascii_mesh_count_mismatch(tmp_path, name, old, new):
     with pytest.raises(FoamCaseError, match=rf"polyMesh/{name}: entry '{name}': the "
                        r"(header announces \d+ rows but the list holds \d+|file ends inside)"):
         read_case(case)
+
+
+def test_case_path_that_is_a_file(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(FoamCaseError, match="is a file, not a folder"):
+        read_case(tmp_path / "f")

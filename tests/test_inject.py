@@ -124,3 +124,14 @@ def test_wrong_injection_patch_is_a_settings_error(pipe_case, pipe_loaded):
     msg = str(e.value)
     assert msg.startswith(f"{pipe_case / TRACK_PROPERTIES}: entry 'injection.patch'")
     assert "did you mean 'inlet'" in msg and "walls" in msg
+
+
+def test_unreadable_npy_says_what_is_expected(tmp_path):
+    bad = tmp_path / "p.npy"
+    bad.write_bytes(b"garbage")
+    with pytest.raises(InjectionError, match=r"p.npy: cannot read positions .*Expected a .npy "
+                       r"file of an \(N, 3\) float array"):
+        read_positions(bad)
+    np.save(bad, np.array([object()], dtype=object))
+    with pytest.raises(InjectionError, match="not a numeric .npy array"):
+        read_positions(bad)

@@ -258,3 +258,24 @@ def test_read_only_case_is_a_clear_error(pipe_case, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "permission denied" in err and "copy the case" in err
     assert "postProcessing/cfpd" in err and "Traceback" not in err
+
+
+def test_file_in_the_way_and_injection_on_a_wall(pipe_case, tmp_path, capsys):
+    """A file where the run folders go, and injecting on a patch made a wall: one clear
+    line each (were: '[Errno 17] File exists', and 'could not place 5 of 5 particles')."""
+    import shutil
+
+    case = tmp_path / "pipe"
+    case.mkdir()
+    for d in ("system", "constant", "0.5"):
+        shutil.copytree(pipe_case / d, case / d)
+    (case / "postProcessing").mkdir()
+    (case / "postProcessing" / "cfpd").write_text("not a folder")
+    short = ["--n", "5", "--end-time", "0.002", "-q", "--no-progress"]
+    assert main([str(case), *short]) == 2
+    err = capsys.readouterr().err
+    assert "postProcessing/cfpd: File exists: a file is in the way" in err
+    (case / "postProcessing" / "cfpd").unlink()
+    assert main([str(case), "--set", "patches.inlet.type=deposit", *short]) == 2
+    err = capsys.readouterr().err
+    assert "entry 'injection.patch' (inlet)" in err and "acts as a wall (deposit" in err
