@@ -860,11 +860,21 @@ def config_as_dict(cfg: TrackConfig) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m cfpd_foam.config [--markdown | --example]``: print the entry table."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if "--example" in args:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m cfpd_foam.config",
+        description="Print the constant/trackProperties entries (default), the table as "
+                    "markdown, or a commented example file with every default.")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--markdown", action="store_true", help="the table as markdown")
+    group.add_argument("--example", action="store_true",
+                       help="a commented trackProperties with all the defaults")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.example:
         print(EXAMPLE_TRACK_PROPERTIES, end="")
     else:
-        print(format_schema(markdown="--markdown" in args))
+        print(format_schema(markdown=args.markdown))
     return 0
 
 

@@ -485,3 +485,9 @@ def test_absurd_times_are_errors_or_capped(case):
     assert "integer in [0, 9223372036854775807]" in error(case, overrides={"seed": "1e30"})
     cfg = load_config(case, {"writeInterval": "1e308"})     # outputs at start and end
     assert cfg.write_interval == cfg.end_time and any("exceeds the run" in n for n in cfg.notes)
+
+
+def test_main_rejects_unknown_arguments(capsys):
+    with pytest.raises(SystemExit) as e:
+        C.main(["--bogus"])
+    assert e.value.code == 2 and "unrecognized arguments: --bogus" in capsys.readouterr().err
