@@ -244,7 +244,6 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
                       fkey or "")
 
 
-
 def _discard(path: Path, why: str) -> None:
     """Warn about an unusable cache entry and delete it (it is rebuilt)."""
     log.warning("cache entry %s is unusable (%s): rebuilding it", path, why)
