@@ -470,7 +470,7 @@ EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace("@FORCES@\n", _force
 # --------------------------------------------------------------------------------------
 
 
-def _parse_override_value(key: str, value: Any) -> Any:
+def _parse_override_value(value: Any, key: str = "value") -> Any:
     """An override's value read with OpenFOAM syntax; one value only (a ';' or a stray
     '}' inside it would make foamlib drop or misread what follows: an error)."""
     if not isinstance(value, str):
@@ -533,7 +533,7 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any] | None
                     " as a whole instead."
                 )
             node = nxt
-        node[parts[-1]] = _parse_override_value(str(key), value)
+        node[parts[-1]] = _parse_override_value(value, str(key))
         given[str(key)] = value
     return out, given
 
@@ -549,7 +549,9 @@ class _Ctx:
 
     def where(self, key: str) -> str:
         for k, v in self.overrides.items():
-            if key == k or key.startswith(k + ".") or k.startswith(key + "."):
+            k_bare = k.replace('"', "")     # patches."regex".type names patches.regex
+            if any(key == c or key.startswith(c + ".") or c.startswith(key + ".")
+                   for c in (k, k_bare)):
                 return f"command-line override {k}={v!r}"
         if self.exists:
             return str(self.file)
