@@ -49,6 +49,7 @@ from .settings_types import (
     read_dictionary,
     rel,
     show,
+    stray_brace_line,
     string,
     vector,
     word,
@@ -244,7 +245,8 @@ SCHEMA: tuple[Entry, ...] = (
        "update, any deltaT) | overdamped (deltaT >> tau_p)", word(INTEGRATORS)),
     _e("nParticles", "1000", "", "number of particles (injection type file: one per row, "
        "this entry is ignored)", integer(1), "n_particles"),
-    _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks", integer(0)),
+    _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks",
+       integer(0, 2**63 - 1)),
     _e("deltaT", "1e-3", "s", "particle time step", number(0.0, unit="s"), "delta_t"),
     _e("endTime", "1", "s", "time at which the run stops (particles move from injection.time "
        "to endTime; the run stops earlier once every particle has deposited or escaped)",
@@ -468,15 +470,32 @@ EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace("@FORCES@\n", _force
 # --------------------------------------------------------------------------------------
 
 
-def _parse_override_value(value: Any) -> Any:
+def _parse_override_value(value: Any, key: str = "value") -> Any:
+    """An override's value read with OpenFOAM syntax; one value only (a ';' or a stray
+    '}' inside it would make foamlib drop or misread what follows: an error)."""
     if not isinstance(value, str):
         return value
     from foamlib import FoamFile
 
+    if stray_brace_line(value) is not None:
+        raise ConfigError(
+            f"command-line override {key}={value!r}: a '}}' closes a block that was never "
+            "opened. Remove it (or add the missing '{')."
+        )
+    several = ConfigError(
+        f"command-line override {key}={value!r}: expected one value, but a ';' ends it "
+        "and more follows. Give each entry its own --set, e.g. --set nParticles=50 "
+        "--set endTime=0.01."
+    )
     try:
-        return FoamFile.loads(f"v {value};")["v"]
+        parsed = FoamFile.loads(f"v {value};")
     except Exception:  # not OpenFOAM syntax: keep the plain string
+        if ";" in value.split("{", 1)[0]:
+            raise several from None
         return value
+    if set(parsed) != {"v"}:
+        raise several
+    return parsed["v"]
 
 
 def _split_key(key: str) -> list[str]:
@@ -514,7 +533,7 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, Any] | None
                     " as a whole instead."
                 )
             node = nxt
-        node[parts[-1]] = _parse_override_value(value)
+        node[parts[-1]] = _parse_override_value(value, str(key))
         given[str(key)] = value
     return out, given
 
@@ -530,7 +549,9 @@ class _Ctx:
 
     def where(self, key: str) -> str:
         for k, v in self.overrides.items():
-            if key == k or key.startswith(k + ".") or k.startswith(key + "."):
+            k_bare = k.replace('"', "")     # patches."regex".type names patches.regex
+            if any(key == c or key.startswith(c + ".") or c.startswith(key + ".")
+                   for c in (k, k_bare)):
                 return f"command-line override {k}={v!r}"
         if self.exists:
             return str(self.file)
@@ -676,11 +697,17 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
         ConfigError naming the file, the entry, what was expected and what to do.
     """
     case = Path(case_dir)
+    if case.is_file():
+        raise ConfigError(f"{case}: is a file, not a case folder. Give the path of an "
+                          "OpenFOAM case (the folder holding constant/ and system/).")
     if not case.is_dir():
         raise ConfigError(f"{case}: case directory not found. Give the path of an OpenFOAM "
                           "case (the folder holding constant/ and system/).")
     file = Path(path) if path is not None else case / TRACK_PROPERTIES
     exists = file.is_file()
+    if file.exists() and not exists:
+        raise ConfigError(f"{file}: is a folder, not a settings file. Remove it, or write "
+                          "the settings there (`python -m cfpd_foam.config --example`).")
     raw = read_dictionary(file) if exists else {}
     raw, given = apply_overrides(raw, overrides)
     ctx = _Ctx(file, case, exists, given)
@@ -719,14 +746,22 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
             "deltaT."
         )
     max_steps = get("maxSteps")
-    if _n_steps(duration, delta_t) > max_steps:
+    # (a ratio beyond the float range, e.g. deltaT 1e-320, is inf steps: not an int)
+    n_steps = _n_steps(duration, delta_t) if math.isfinite(duration / delta_t) else math.inf
+    if n_steps > max_steps:
+        shown = f"{n_steps}" if n_steps != math.inf else "more than 1e308"
         raise ConfigError(
             f"{ctx.where('maxSteps')}: entries ('endTime' - 'injection.time') / 'deltaT' = "
-            f"{duration:g} / {delta_t:g} = {_n_steps(duration, delta_t)} steps exceed "
+            f"{duration:g} / {delta_t:g} = {shown} steps exceed "
             f"'maxSteps' ({max_steps}). Raise maxSteps if you mean it, or increase deltaT or "
             "decrease endTime."
         )
     write_interval = get("writeInterval")
+    if write_interval is not None and write_interval > duration:
+        # beyond the run (e.g. 1e308): outputs at the injection and at the end only
+        notes.append(f"writeInterval {write_interval:g} s exceeds the run ({duration:g} s): "
+                     "output at the start and the end only")
+        write_interval = max(duration, delta_t)
     if write_interval is None:
         write_interval = max(duration / 100.0, delta_t)
     elif write_interval < delta_t * (1 - 1e-9):
@@ -802,6 +837,8 @@ def _injection(ctx: _Ctx, v: dict[str, Any]) -> InjectionConfig:
             path = ctx.case / path
         if path.suffix.lower() not in POSITION_FILE_SUFFIXES:
             raise _fail(ctx, "injection.file", "a .csv, .txt or .npy file", v["file"])
+        if path.is_dir():
+            raise _fail(ctx, "injection.file", f"a file, but {path} is a folder", v["file"])
         if not path.is_file():
             raise _fail(ctx, "injection.file", f"an existing file (relative to the case "
                         f"{ctx.case}); {path} does not exist", v["file"])
@@ -825,11 +862,21 @@ def config_as_dict(cfg: TrackConfig) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m cfpd_foam.config [--markdown | --example]``: print the entry table."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if "--example" in args:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m cfpd_foam.config",
+        description="Print the constant/trackProperties entries (default), the table as "
+                    "markdown, or a commented example file with every default.")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--markdown", action="store_true", help="the table as markdown")
+    group.add_argument("--example", action="store_true",
+                       help="a commented trackProperties with all the defaults")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.example:
         print(EXAMPLE_TRACK_PROPERTIES, end="")
     else:
-        print(format_schema(markdown="--markdown" in args))
+        print(format_schema(markdown=args.markdown))
     return 0
 
 

@@ -29,7 +29,7 @@ from .inject import (
 )
 from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
-from .particles import ACTIVE, SOLID_SPHERE_J, ParticleSet, make_particles
+from .particles import ACTIVE, PATCH_ACTION_NAMES, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
 from .physics.parts import RunContext
 from .physics.resistance import relaxation_time, stokes_drag
@@ -77,12 +77,40 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     Args:
         cfg: validated settings (``config.load_config``).
         case: the loaded case (``foam.load_case``).
+
+    If it fails (e.g. particles too large to inject), the wall lists it added to the
+    case's cache are deleted again: they can be large, and such a run is not repeated.
     """
+    from .foam.derived_cache import discard_written, mark_written
+
+    mark = mark_written()
+    try:
+        return _prepare(cfg, case)
+    except BaseException:
+        freed = discard_written(mark)
+        if freed:
+            log.info("removed %.3g MB of wall lists of the failed set-up from the cache",
+                     freed / 1e6)
+        raise
+
+
+def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     mesh = case.mesh
     check_injection_patch(cfg, mesh.patch_names)
     flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
     kind, en, et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
                                       patch_fluxes(mesh, case.U_vert))
+    wall_mask = contact_mask(kind)
+    if cfg.injection.type == "patch" and cfg.model != "tracer":
+        ip = mesh.patch_names.index(cfg.injection.patch)
+        if wall_mask[ip]:
+            raise cfgmod.ConfigError(
+                f"{cfg.source}: entry 'injection.patch' ({cfg.injection.patch}): particles "
+                f"are injected on this patch, but it acts as a wall "
+                f"({PATCH_ACTION_NAMES[int(kind[ip])]}, patches.<patch>.type or its type "
+                f"'{mesh.patch_types[ip]}'), so every particle would start touching it. Inject "
+                "on an open patch (an inlet), or make this one escape or reflect."
+            )
     rng = np.random.default_rng(cfg.seed)
     # radius bound for the wall lists: sample the diameter distribution generously
     if cfg.model == "tracer":
@@ -95,7 +123,6 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         else:
             dmax = d.max if getattr(d, "max", None) else probe.max() * 2.0
         a_max = 0.5 * float(dmax)
-    wall_mask = contact_mask(kind)
     # lists reach a bit beyond the largest radius, so that the engine's wall-gap skin lets a
     # particle move ~h/4 between nearest-wall searches
     h_mean = float(np.cbrt(mesh.volume.mean()))
@@ -266,11 +293,34 @@ def start_kernels(job: Job, threads: int | None = None) -> None:
     _advance(job, 0, job.cfg.injection.time)
 
 
+def check_threads(threads: int | None) -> int | None:
+    """The thread count to use: None (numba's default, all cores) or an int in
+    [1, numba.config.NUMBA_NUM_THREADS]; more than that is capped with a warning (numba
+    cannot start more threads than it was configured with), less than 1 is a ConfigError.
+    """
+    if threads is None:
+        return None
+    import numba
+
+    most = int(numba.config.NUMBA_NUM_THREADS)
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise cfgmod.ConfigError(
+            f"--threads {threads}: expected a number of threads from 1 to {most} (the "
+            "cores numba found on this machine). Omit --threads to use all of them."
+        )
+    if threads > most:
+        log.warning("--threads %d: this machine gives numba %d threads; using %d (set "
+                    "NUMBA_NUM_THREADS to allow more)", threads, most, most)
+        return most
+    return int(threads)
+
+
 def _set_threads(threads: int | None) -> None:
+    threads = check_threads(threads)
     if threads:
         import numba
 
-        numba.set_num_threads(int(threads))
+        numba.set_num_threads(threads)
 
 
 def _advance(job: Job, n_steps: int, t0: float) -> None:

@@ -217,7 +217,7 @@ def test_unknown_entry_names_file_entry_and_valid_ones(case):
     ("deltaT fast;", "deltaT", "positive number"),
     ("nParticles 2.5;", "nParticles", "integer"),
     ("nParticles 0;", "nParticles", "integer >= 1"),
-    ("seed -1;", "seed", "integer >= 0"),
+    ("seed -1;", "seed", "integer in [0, "),
     ("model inertail;", "model", "tracer | inertial | brownian"),
     ("integrator rk4;", "integrator", "auto | exact | overdamped"),
     ("temperature 0;", "temperature", "positive"),
@@ -437,3 +437,57 @@ def test_force_terms_come_from_the_registry(case):
     assert load_config(case, {"model": "tracer"}).forces == ()
     msg = error(case, overrides={"driver": "parallel"})
     assert "'driver'" in msg and "lockstep" in msg
+
+
+def test_stray_brace_is_an_error_with_line(case):
+    # foamlib (like OpenFOAM) stops at a stray '}' and drops the rest: nParticles 37
+    # would be lost and 1000 particles run
+    msg = error(case, "model inertial;\nendTime 1;\n} nParticles 37;\n")
+    assert "trackProperties, line 4" in msg  # the header is line 1 and "'}'" in msg
+    # braces inside comments and strings do not count
+    track(case, '// } a comment\n/* } */ name "a}b";\nnParticles 37;\n')
+    assert load_config(case).n_particles == 37
+
+
+@pytest.mark.parametrize("value", ["50; endTime 0.01", "50; endTime=0.01", "50 }"])
+def test_set_with_two_entries_is_an_error(case, value):
+    msg = error(case, overrides={"nParticles": value})
+    assert "nParticles" in msg and ("--set" in msg or "'}'" in msg)
+
+
+def test_set_single_values_still_parse(case):
+    cfg = load_config(case, {"nParticles": "50;", "particle.diameter":
+                             "{ distribution logNormal; median 1e-6; sigma 0.5; }"})
+    assert cfg.n_particles == 50 and cfg.particle.diameter.distribution == "logNormal"
+
+
+def test_settings_path_mistakes(case, tmp_path):
+    """A case path that is a file, a trackProperties that is a folder or binary data, an
+    injection file that is a folder: errors saying so (not defaults, not 'not found')."""
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ConfigError, match="is a file, not a case folder"):
+        load_config(f)
+    (case / C.TRACK_PROPERTIES).mkdir(parents=True)
+    assert "is a folder, not a settings file" in error(case)
+    (case / C.TRACK_PROPERTIES).rmdir()
+    (case / C.TRACK_PROPERTIES).write_bytes(b"model \x00\x9f\x00;")
+    assert "is not a text file" in error(case)
+    (case / "pos.csv").mkdir()
+    msg = error(case, 'injection { type file; file "pos.csv"; }\n')
+    assert "entry 'injection.file'" in msg and "is a folder" in msg
+
+
+def test_absurd_times_are_errors_or_capped(case):
+    for over in ({"deltaT": "1e-320"}, {"endTime": "1e308"}):
+        assert "more than 1e308 steps exceed 'maxSteps'" in error(case, overrides=over)
+    assert "expected an integer >= 1" in error(case, overrides={"nParticles": "nan"})
+    assert "integer in [0, 9223372036854775807]" in error(case, overrides={"seed": "1e30"})
+    cfg = load_config(case, {"writeInterval": "1e308"})     # outputs at start and end
+    assert cfg.write_interval == cfg.end_time and any("exceeds the run" in n for n in cfg.notes)
+
+
+def test_main_rejects_unknown_arguments(capsys):
+    with pytest.raises(SystemExit) as e:
+        C.main(["--bogus"])
+    assert e.value.code == 2 and "unrecognized arguments: --bogus" in capsys.readouterr().err
