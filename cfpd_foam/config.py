@@ -144,6 +144,7 @@ class OutputConfig:
     positions: bool = True
     hdf5: bool = True
     max_track_particles: int = 10000
+    checkpoint_interval: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -177,15 +178,24 @@ class TrackConfig:
     notes: tuple[str, ...] = field(default=(), compare=False)
 
     @property
+    def schedule(self):
+        """Output times and steps of the run (``schedule.make_schedule``: outputs every
+        writeInterval from the injection time and at endTime; the last step of an interval
+        that is not a whole number of steps is shortened)."""
+        from .schedule import make_schedule
+
+        return make_schedule(self.injection.time, self.end_time, self.delta_t,
+                             self.write_interval)
+
+    @property
     def n_steps(self) -> int:
-        """Number of time steps from the injection to ``end_time``:
-        ceil((end_time - injection.time) / delta_t)."""
-        return _n_steps(self.end_time - self.injection.time, self.delta_t)
+        """Number of time steps from the injection to ``end_time`` (``schedule``)."""
+        return self.schedule.total_steps
 
     @property
     def write_every(self) -> int:
-        """Output every this many steps (round(write_interval / delta_t), at least 1)."""
-        return max(1, int(round(self.write_interval / self.delta_t)))
+        """Steps in the first output interval (``schedule``)."""
+        return int(self.schedule.n_steps[0])
 
 
 # --------------------------------------------------------------------------------------
@@ -299,8 +309,11 @@ SCHEMA: tuple[Entry, ...] = (
     _e("output.tracks", "true", "", "write tracks.vtp (one polyline per particle)", boolean),
     _e("output.positions", "true", "", "write positions/*.vtp + positions.pvd (animation)",
        boolean),
-    _e("output.hdf5", "true", "", "write tracks.h5 (tracks, final state for restart)",
-       boolean),
+    _e("output.hdf5", "true", "", "write trajectories.h5 (H5MD: tracks written as the run "
+       "goes, final per-particle results)", boolean),
+    _e("output.checkpointInterval", "0", "s", "write checkpoint.npz (for --restart) at the "
+       "first output time after every this much simulated time; 0 = about ten per run",
+       number(0.0, False, unit="s")),
     _e("output.maxTrackParticles", "10000", "", "record tracks of at most this many "
        "particles (evenly spaced ids)", integer(0), "max_track_particles"),
     _e("driver", "auto", "", "auto | fused (each particle's steps back to back: particles "
@@ -633,7 +646,9 @@ def _parse_patches(ctx: _Ctx, raw: Any) -> tuple[PatchRule, ...]:
 
 
 def _n_steps(end_time: float, delta_t: float) -> int:
-    return max(1, int(math.ceil(end_time / delta_t * (1 - 1e-12))))
+    from .schedule import TOL
+
+    return max(1, int(math.ceil(end_time / delta_t - TOL)))
 
 
 def _fluid(ctx: _Ctx, rho: float | None, mu: float | None) -> FluidConfig:

@@ -8,15 +8,17 @@ driver call.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import config as cfgmod
 from .distributions import sample_property
 from .drivers import RunSetup, advance, pack_terms, setup_run
+from .drivers.kernels import step_coefficients
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
 from .inject import (
@@ -50,6 +52,8 @@ class Job:
     injection: InjectionResult
     setup: RunSetup
     diagnostics: dict
+    k: int = 0  # output intervals done
+    short_setups: dict = field(default_factory=dict)  # dt -> RunSetup (see _short_setup)
 
 
 def _radius_sampler(cfg: cfgmod.TrackConfig, rng: np.random.Generator):
@@ -222,41 +226,77 @@ def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
 
 
 def run(job: Job, on_output: Callable[[int, float, ParticleSet], None] | None = None,
-        progress: Callable[[float], None] | None = None, threads: int | None = None) -> float:
-    """Advance the job to cfg.end_time (or until no particle is active).
+        progress: Callable[[float], None] | None = None, threads: int | None = None,
+        start: int = 0, should_stop: Callable[[], bool] | None = None) -> float:
+    """Advance the job to cfg.end_time (or until no particle is active), one driver call
+    per output interval of ``cfg.schedule`` (two when the interval ends with a shortened
+    step).
 
     Args:
-        on_output: called as on_output(k, t, particles) at t = t_inject + k * writeInterval,
-            k = 0 included.
-        progress: called with the fraction done after each interval.
+        on_output: called as on_output(k, t, particles) at every output time
+            t = schedule.times[k] (k = 0 included when ``start`` is 0).
+        progress: called with the fraction of steps done after each interval.
         threads: numba threads (None: numba's default).
+        start: outputs already done (continue from output ``start``, a restart).
+        should_stop: called after each interval's output; True stops the run there.
+    Sets ``job.k`` to the outputs done.
 
     Returns:
         The time reached [s].
     """
     _set_threads(threads)
-    cfg = job.cfg
     p = job.particles
-    dt = cfg.delta_t
-    t = cfg.injection.time
-    total_steps = min(cfg.max_steps, int(round((cfg.end_time - t) / dt)))
-    per_write = max(1, int(round(cfg.write_interval / dt)))
-    if on_output:
-        on_output(0, t, p)
-    done, k = 0, 0
-    while done < total_steps:
-        n = min(per_write, total_steps - done)
-        _advance(job, n, t)
-        done += n
-        k += 1
-        t = cfg.injection.time + done * dt
-        if on_output:
-            on_output(k, t, p)
-        if progress:
-            progress(done / total_steps)
+    sch = job.cfg.schedule
+    done = sch.steps_done
+    job.k = start
+    if on_output and start == 0:
+        on_output(0, float(sch.times[0]), p)
+    t = float(sch.times[start])
+    for k in range(start, sch.n_intervals):
         if not np.any(p.fate == ACTIVE):
             break
+        advance_interval(job, k)
+        t = float(sch.times[k + 1])
+        job.k = k + 1
+        if on_output:
+            on_output(k + 1, t, p)
+        if progress:
+            progress(done[k + 1] / done[-1])
+        if should_stop is not None and should_stop():
+            break
     return t
+
+
+def advance_interval(job: Job, k: int) -> None:
+    """Advance the particles over output interval ``k`` of the job's schedule: its whole
+    steps in one driver call, then its shortened last step (if any) with that step's own
+    coefficients."""
+    sch = job.cfg.schedule
+    t0 = float(sch.times[k])
+    n = int(sch.n_steps[k])
+    if not sch.shortened(k):
+        _advance(job, n, t0)
+        return
+    if n > 1:
+        _advance(job, n - 1, t0)
+    dt_last = float(sch.last_dt[k])
+    short = _short_setup(job, dt_last)
+    advance(job.case.mesh, job.flow, job.particles, short, 1, t0 + (n - 1) * sch.dt)
+
+
+def _short_setup(job: Job, dt: float) -> RunSetup:
+    """The run setup for a step of ``dt`` [s]: the same arrays (skin, counters shared),
+    with dt and the step coefficients for it (memoised per dt)."""
+    memo = job.short_setups
+    if dt not in memo:
+        s = job.setup
+        p = job.particles
+        coef = np.empty_like(s.coef)
+        step_coefficients(s.scheme, p.a, p.m, p.inertia, s.mu, s.kT, float(dt), s.rotation,
+                          bool(job.cfg.brownian_torque), coef)
+        memo.clear()
+        memo[dt] = dataclasses.replace(s, dt=float(dt), coef=coef)
+    return memo[dt]
 
 
 def start_kernels(job: Job, threads: int | None = None) -> None:

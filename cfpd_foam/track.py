@@ -8,10 +8,14 @@ injects the particles, moves them through the frozen flow and writes, under
 - ``tracks.vtp``: one PolyLine per particle (point data time, velocity, speed; cell data
   id, fate, patch) — open it in ParaView;
 - ``positions/positions_NNNN.vtp`` + ``positions.pvd``: the particles at every output
-  time, for animation;
-- ``trajectories.h5``: tracks, per-particle results and the final state (restartable);
+  time, for animation (each frame written at its output time);
+- ``trajectories.h5``: H5MD trajectories of the tracked particles, written as the run goes,
+  and the final state of every particle;
 - ``summary.json``: counts per fate and patch (injected = active + deposited + escaped),
-  transit times, injection report, particle diagnostics (tau_p, Re_p, St), timings.
+  transit times, injection report, particle diagnostics (tau_p, Re_p, St), timings;
+- ``checkpoint.npz`` and ``UNFINISHED`` while the run has not finished: Ctrl-C or SIGTERM
+  stops at the next output time with a checkpoint; ``--restart [RUN]`` continues it,
+  bit-identically to a run that was never stopped.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 from . import config as cfgmod
 from .foam import FoamCaseError, load_case
 from .inject import InjectionError
+from .particles import ACTIVE
 
 log = logging.getLogger("cfpd_foam")
 
@@ -38,6 +43,7 @@ _OPTION_KEYS = {
     "time": "time", "name": "name", "injection": "injection.type",
     "patch": "injection.patch", "diameter": "particle.diameter",
     "density": "particle.density", "temperature": "temperature",
+    "checkpoint_interval": "output.checkpointInterval",
 }
 
 
@@ -65,7 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--density", type=str, metavar="KG_M3", help="particle density [kg/m^3]")
     p.add_argument("--temperature", type=str, metavar="K", help="temperature [K]")
     p.add_argument("--name", help="run name (default run_NNN, the next free number)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing named run")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing named run (once the new one has finished)")
+    p.add_argument("--restart", nargs="?", const=True, default=None, metavar="RUN",
+                   help="continue the unfinished run RUN (default: the most recent one) "
+                   "from its checkpoint, with the settings it started with")
+    p.add_argument("--checkpoint-interval", type=str, metavar="S",
+                   help="output.checkpointInterval: checkpoint every S seconds of "
+                   "simulated time")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any entry, e.g. --set injection.min='(0 0 0)'")
     p.add_argument("--threads", type=int, help="number of threads (default: all cores)")
@@ -91,25 +104,43 @@ def overrides_from_args(args: argparse.Namespace) -> dict:
 
 
 def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
-             threads: int | None = None, use_cache: bool = True, progress_bar: bool = False
-             ) -> tuple[Path, dict]:
-    """Run one tracking job and write its outputs.
+             threads: int | None = None, use_cache: bool = True, progress_bar: bool = False,
+             restart: bool = False, restart_name: str | None = None) -> tuple[Path, dict]:
+    """Run one tracking job (or continue one from its checkpoint) and write its outputs.
 
+    Args:
+        case: the solved OpenFOAM case; overrides: command-line settings (dotted keys).
+        overwrite: replace an existing named run (only once the new one has finished).
+        restart: continue the unfinished run ``restart_name`` (None: the most recent one)
+            with the settings it started with; ``overrides`` must then be empty.
     Returns:
-        (run directory, summary dict).
+        (run directory, summary dict); ``summary["finished"]`` is False when a signal
+        stopped the run (``summary["interrupted"]`` names it; a checkpoint was written).
+    Raises:
+        ConfigError, FoamCaseError, InjectionError, CheckpointError for bad input;
+        OutputError when a file cannot be written (summary.json is still written if it
+        can be).
     """
-    from .io.hdf5 import write_hdf5
-    from .io.rundir import new_run_dir
-    from .io.summary import summarize, write_summary
-    from .io.trajectory import mark_fates, new_trajectory, record, track_selection
-    from .io.vtk import write_positions_series, write_tracks
+    from .foam.case import check_case_dir
+    from .interrupt import stop_on_signals
+    from .io.checkpoint import CHECKPOINT, mesh_key, read_checkpoint
+    from .io.recorder import OutputError, RunRecorder
+    from .io.rundir import find_restart, start_run
+    from .io.summary import json_default, summarize, write_summary
     from .simulate import prepare, run, start_kernels
 
-    timings = {}
-    from .foam.case import check_case_dir
-
+    timings: dict[str, float] = {}
     t0 = time.perf_counter()
     check_case_dir(Path(case))
+    ck = None
+    if restart:
+        if overrides:
+            raise cfgmod.ConfigError(
+                f"--restart continues a run with the settings it started with; remove the "
+                f"settings options ({', '.join(sorted(overrides))}) or start a new run.")
+        folder = find_restart(case, restart_name)
+        ck = read_checkpoint(folder.work / CHECKPOINT)
+        overrides = dict(ck.meta["overrides"])
     cfg = cfgmod.load_config(case, overrides)
     for note in cfg.notes:
         log.info("%s", note)
@@ -119,6 +150,14 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     job = prepare(cfg, loaded)
     timings["inject_s"] = time.perf_counter() - t1
     p = job.particles
+    settings = json.loads(json.dumps(cfgmod.config_as_dict(cfg), default=json_default))
+    meta = {"overrides": dict(overrides or {}), "settings": settings,
+            "mesh_key": mesh_key(loaded)}
+    if ck is not None:
+        _resume(job, ck, meta, folder.work / CHECKPOINT)
+    else:
+        folder = start_run(case, cfg.name, overwrite=overwrite)
+    run_dir = folder.work
     inj = job.injection.report()
     log.info("case %s at time %s: %d tets, %d patches; %d particles injected (%s)",
              case, loaded.time, loaded.mesh.n_tets, len(loaded.mesh.patch_names), p.n, inj)
@@ -127,21 +166,11 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
                     "than the radius to a wall); they are listed in rejected_positions.csv",
                     job.injection.rejected_positions.shape[0], job.injection.rejected_outside,
                     job.injection.rejected_near_wall)
-    run_dir = new_run_dir(case, cfg.name, overwrite=overwrite)
-    n_out = int(np.ceil((cfg.end_time - cfg.injection.time) / cfg.write_interval - 1e-9)) + 2
-    traj = new_trajectory(p.n, n_out, index=track_selection(p.n, cfg.output.max_track_particles))
-
-    def on_output(k, t, particles):
-        mark_fates(traj, particles)
-        record(traj, k, t, particles)
-
-    bar = None
-    if progress_bar:
-        try:
-            from tqdm import tqdm
-            bar = tqdm(total=100, unit="%", desc="tracking", leave=False)
-        except ImportError:
-            bar = None
+    if ck is not None:
+        log.info("continuing %s from its checkpoint at t = %.6g s (output %d)", folder.name,
+                 ck.meta["t"], ck.k)
+    rec = RunRecorder(run_dir, job, loaded.mesh.patch_names, meta, resume=ck)
+    bar = _progress_bar(progress_bar)
 
     def progress(f):
         if bar is not None:
@@ -151,13 +180,24 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     t_k = time.perf_counter()
     start_kernels(job, threads)
     timings["kernels_s"] = time.perf_counter() - t_k
+    before = rec.timings_before
     t2 = time.perf_counter()
-    t_end = run(job, on_output, progress, threads)
-    timings["tracking_s"] = time.perf_counter() - t2
+    w0 = rec.write_s
+    with stop_on_signals() as stop:
+        try:
+            t_end = run(job, rec.on_output, progress, threads,
+                        start=0 if ck is None else ck.k, should_stop=stop)
+        except (OutputError, KeyboardInterrupt):
+            rec.close()
+            raise
+    timings["tracking_s"] = (time.perf_counter() - t2 - (rec.write_s - w0)
+                             + before.get("tracking_s", 0.0))
     if bar is not None:
         bar.close()
+    finished = job.k == cfg.schedule.n_intervals or not np.any(p.fate == ACTIVE)
     extra = {
-        "case": str(loaded.path), "flow_time": loaded.time, "run": run_dir.name,
+        "case": str(loaded.path), "flow_time": loaded.time, "run": folder.name,
+        "finished": finished and stop.signal is None,
         "end_time_s": t_end, "n_tets": loaded.mesh.n_tets,
         "patches": dict(zip(loaded.mesh.patch_names, loaded.mesh.patch_types, strict=True)),
         "injection": inj, "particles": job.diagnostics,
@@ -165,22 +205,108 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
                    **job.setup.counters()},
         "timings": timings, "settings": cfgmod.config_as_dict(cfg),
     }
+    if ck is not None:
+        extra["restarted_from_t_s"] = float(ck.meta["t"])
     summary = summarize(p, loaded.mesh.patch_names, extra)
-    t3 = time.perf_counter()
-    if cfg.output.tracks:
-        write_tracks(run_dir / "tracks.vtp", traj, p, loaded.mesh.patch_names)
-    if cfg.output.positions:
-        write_positions_series(run_dir, traj, p)
-    if cfg.output.hdf5:
-        write_hdf5(run_dir / "trajectories.h5", traj, p, {"summary": summary},
-                   loaded.mesh.patch_names)
-    if job.injection.rejected_positions.shape[0]:
-        np.savetxt(run_dir / "rejected_positions.csv", job.injection.rejected_positions,
-                   delimiter=",", header="x,y,z", comments="")
-    timings["write_s"] = time.perf_counter() - t3
+    if stop.signal is not None:
+        return _stop(folder, rec, job, summary, timings, stop.signal, case), summary
+    try:
+        rec.finish(job.k)
+        if job.injection.rejected_positions.shape[0]:
+            _write_rejected(run_dir / "rejected_positions.csv",
+                            job.injection.rejected_positions)
+    except OutputError as exc:
+        summary["finished"] = False
+        summary["error"] = str(exc)
+        _stop(folder, rec, job, summary, timings, "error", case, str(exc))
+        raise
+    timings["write_s"] = rec.write_s
     summary["timings"] = timings
     write_summary(run_dir / "summary.json", summary)
-    return run_dir, summary
+    (run_dir / CHECKPOINT).unlink(missing_ok=True)
+    return folder.commit(), summary
+
+
+def _progress_bar(enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=100, unit="%", desc="tracking", leave=False)
+
+
+def _write_rejected(path: Path, rows: np.ndarray) -> None:
+    from .io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, rows, delimiter=",", header="x,y,z", comments="")
+
+
+def _resume(job, ck, meta: dict, path: Path) -> None:
+    """Check that the checkpoint belongs to this case and these settings, then put its
+    particle and engine state into the job."""
+    from dataclasses import fields
+
+    from .io.checkpoint import CheckpointError
+    from .particles import ParticleSet
+
+    if ck.meta.get("mesh_key") != meta["mesh_key"]:
+        raise CheckpointError(f"{path}: the mesh or flow of the case changed since this "
+                              "run started; it cannot be continued. Start a new run.")
+    if ck.meta.get("settings") != meta["settings"]:
+        old, new = ck.meta.get("settings", {}), meta["settings"]
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        raise CheckpointError(
+            f"{path}: the settings changed since this run started (entries: "
+            f"{', '.join(diff)}; constant/trackProperties edited?). Restore them to "
+            "continue, or start a new run.")
+    p = job.particles
+    if ck.particles.n != p.n or not np.array_equal(ck.particles.id, p.id):
+        raise CheckpointError(f"{path}: its particles differ from this run's injection; "
+                              "start a new run.")
+    for f in fields(ParticleSet):
+        getattr(p, f.name)[...] = getattr(ck.particles, f.name)
+    job.setup.gap[...] = ck.gap
+    job.setup.stats[...] = ck.stats
+    if not np.array_equal(job.setup.scheme, ck.scheme):
+        raise CheckpointError(f"{path}: its integration schemes differ from this run's; "
+                              "start a new run.")
+    job.k = ck.k
+
+
+def _stop(folder, rec, job, summary: dict, timings: dict, reason: str, case: Path,
+          error: str = "") -> Path:
+    """End an interrupted (or failed) run: checkpoint at the output reached, summary.json
+    marked unfinished, the UNFINISHED file saying how to continue."""
+    from .io.recorder import OutputError
+    from .io.summary import write_summary
+
+    t = float(job.cfg.schedule.times[job.k])
+    timings["write_s"] = rec.write_s
+    notes = []
+    try:
+        rec.checkpoint(job.k, t, reason, timings)
+    except OutputError as exc:
+        notes.append(f"no checkpoint could be written: {exc}")
+    rec.close()
+    summary["finished"] = False
+    summary["interrupted" if not error else "error"] = error or reason
+    summary["timings"] = timings
+    try:
+        write_summary(folder.work / "summary.json", summary)
+    except OSError as exc:
+        notes.append(f"summary.json could not be written ({exc.strerror or exc})")
+    how = f"python -m cfpd_foam.track {case} --restart {folder.name}"
+    text = (f"stopped by {reason} at t = {t:.6g} s (output {job.k}); {error}\n"
+            f"continue with: {how}\n" + "\n".join(notes))
+    summary["continue_with"] = how
+    try:
+        folder.mark_unfinished(text)
+    except OSError:
+        pass
+    return folder.work
 
 
 def format_diagnostics(d: dict) -> str:
@@ -202,21 +328,44 @@ def format_diagnostics(d: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the process exit code (0 ok, 2 user error)."""
+    """Entry point; returns the process exit code (0 ok, 1 output error, 2 user error,
+    130 / 143 stopped by Ctrl-C / SIGTERM)."""
+    from .interrupt import sigterm_as_interrupt
+    from .io.checkpoint import CheckpointError
+    from .io.recorder import OutputError
+    from .io.summary import format_summary
+
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
-    from .io.summary import format_summary
-
+    sigterm_as_interrupt()
+    restart = args.restart is not None
     try:
-        run_dir, summary = run_case(args.case, overrides_from_args(args), args.overwrite,
-                                    args.threads, not args.no_cache,
-                                    progress_bar=not args.no_progress and sys.stderr.isatty())
-    except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError) as exc:
+        run_dir, summary = run_case(
+            args.case, overrides_from_args(args), args.overwrite, args.threads,
+            not args.no_cache, progress_bar=not args.no_progress and sys.stderr.isatty(),
+            restart=restart, restart_name=args.restart if isinstance(args.restart, str)
+            else None)
+    except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError,
+            CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OutputError as exc:
+        print(f"error: {exc}. The run is marked unfinished; summary.json is written if it "
+              "could be. Continue it with --restart once the problem is fixed.",
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("\ninterrupted: stopped at once; files already written are complete (the "
+              "last checkpoint, if any, is kept: continue with --restart).", file=sys.stderr)
+        return 130
     print(format_summary(summary))
     print(format_diagnostics(summary.get("particles", {})))
+    if not summary.get("finished", True) and "interrupted" in summary:
+        print(f"stopped by {summary['interrupted']} at t = {summary['end_time_s']:.6g} s; "
+              f"checkpoint written in {run_dir}\ncontinue with: {summary['continue_with']}",
+              file=sys.stderr)
+        return 143 if summary["interrupted"] == "SIGTERM" else 130
     print(f"output: {run_dir}")
     if not args.quiet:
         print(json.dumps(summary.get("timings", {}), indent=None))

@@ -1,4 +1,5 @@
-"""Tests of cfpd_foam.io: run folders, track recorder, VTK, HDF5 and summary."""
+"""Tests of cfpd_foam.io: run folders, track recorder, VTK, H5MD, checkpoints, atomic
+writes and summary."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from cfpd_foam.config import ConfigError
-from cfpd_foam.io import hdf5, rundir, summary, trajectory, vtk
+from cfpd_foam.io import rundir, summary, trajectory, vtk
 from cfpd_foam.particles import ACTIVE, DEPOSITED, ESCAPED, ParticleSet, make_particles
 
 PATCHES = ["inlet", "outlet", "wall"]
@@ -146,8 +147,6 @@ def test_record_errors():
     trajectory.record(traj, 1, 0.1, p)
     with pytest.raises(IndexError):
         trajectory.record(traj, 2, 0.2, p)
-    assert trajectory.n_outputs(1.0, 0.1) == 12  # 0, 0.1, .., 1.0 and a final one
-    assert trajectory.n_outputs(1.5, 0.1, start=0.5) == 12
 
 
 # --------------------------------------------------------------------------- VTK
@@ -202,44 +201,175 @@ def test_positions_series_round_trip(tmp_path):
     assert len(reader.time_values) == 11
 
 
-# --------------------------------------------------------------------------- HDF5
+# --------------------------------------------------------------------------- H5MD
 
 
-def test_hdf5_round_trip(tmp_path):
+def h5md_run(path, n: int = 5, index=None, stop_after: int | None = None,
+             resume: int | None = None):
+    """The scripted march of ``run``, each output appended to an H5MD file as it happens
+    (from output ``resume`` on when given, cutting the file back); returns (writer,
+    final particles)."""
+    from cfpd_foam.io.h5md import H5MDWriter
+
+    p = particles(n)
+    r0 = p.r.copy()
+    idx = np.arange(n) if index is None else index
+    bounds = np.array([[0, 0, 0], [1e-2, 1e-3, 1e-3]])
+    w = None
+
+    def writer():
+        return H5MDWriter(path, p, idx, PATCHES, {"deltaT": 0.05}, rotation=True,
+                          bounds=bounds, resume_frames=resume)
+
+    if resume is None:
+        w = writer()
+        w.append(0, 0.0, p)
+    k = 1
+    for step in range(1, 21):
+        t = step * 0.05
+        act = p.fate == ACTIVE
+        p.r[act] = r0[act] + p.v[act] * t
+        for i, (tf, fate, patch) in EVENTS.items():
+            if p.fate[i] == ACTIVE and tf <= t + 1e-12:
+                p.fate[i], p.patch[i], p.t_fate[i] = fate, patch, tf
+                p.r[i] = r0[i] + p.v[i] * tf
+        if step % 2 == 0:
+            if resume is not None and k == resume:
+                w = writer()
+            if w is not None and (resume is None or k >= resume):
+                w.append(step, T_OUT[k], p)
+            if stop_after is not None and k == stop_after:
+                w.flush()
+                w.append(step + 1, -1.0, p)  # a frame beyond the checkpoint
+                w.close()
+                return w, p
+            k += 1
+    w.finish(p)
+    return w, p
+
+
+def test_h5md_layout_and_round_trip(tmp_path):
     import h5py
 
-    traj, p, _ = run()
-    meta = {"name": "run_001", "seed": 3, "config": {"deltaT": 0.05}, "n": np.int64(5)}
-    path = hdf5.write_hdf5(tmp_path / "tracks.h5", traj, p, meta, patch_names=PATCHES)
-    with h5py.File(path) as f:
-        assert f["time"].shape == (11,) and f["time"].attrs["units"] == "s"
-        assert f["r"].shape == (11, 5, 3) and f["r"].dtype == np.float32
-        assert f["r"].compression == "gzip" and f["r"].chunks is not None
-        assert f["fate"].dtype == np.int8
-        np.testing.assert_array_equal(f["r"][()], traj.r)
-        np.testing.assert_array_equal(f["fate"][()], traj.fate)
-        for name in ("id", "a", "rho", "m", "fate", "patch", "t_fate", "final_r"):
-            assert name in f["particles"]
-        assert f["particles/a"].attrs["units"] == "m"
-        np.testing.assert_array_equal(f["particles/t_fate"][()], p.t_fate)
-        assert np.allclose(f["particles/final_r"][1], traj.final_r[1])
-        assert [s.decode() for s in f["patch_names"][()]] == PATCHES
-        assert f.attrs["name"] == "run_001" and f.attrs["seed"] == 3
-    assert hdf5.read_meta(path) == {"name": "run_001", "seed": 3, "config": {"deltaT": 0.05},
-                                    "n": 5}
-    state = hdf5.read_state(path)
+    from cfpd_foam.io import h5md
+
+    w, p = h5md_run(tmp_path / "t.h5")
+    traj, _, _ = run()
+    with h5py.File(w.path) as f:
+        assert tuple(f["h5md"].attrs["version"]) == (1, 1)
+        assert f["h5md/creator"].attrs["name"] == "cfpd_foam"
+        assert "name" in f["h5md/author"].attrs
+        g = f["particles/tracked"]
+        assert g["box"].attrs["dimension"] == 3
+        for name in ("position", "velocity", "angular_velocity", "orientation", "fate"):
+            e = g[name]
+            assert e["step"].shape == e["time"].shape == (11,)
+            assert e["value"].shape[0] == 11 and e["value"].chunks is not None
+            assert e["value"].compression == "gzip"
+            # step and time are one dataset shared by every element
+            assert e["time"].id == g["position/time"].id
+        assert g["position/step"][()].tolist() == list(range(0, 21, 2))
+        np.testing.assert_array_equal(g["position/time"][()], T_OUT)
+        np.testing.assert_array_equal(g["position/value"][()], traj.r)
+        np.testing.assert_array_equal(g["fate/value"][()], traj.fate)
+        assert g["position/value"].attrs["unit"] == "m"
+        assert g["id"][()].tolist() == p.id.tolist()
+        np.testing.assert_array_equal(g["radius"][()], p.a)
+        obs = f["observables"]
+        assert obs["active/value"][-1] == 2 and obs["deposited/value"][-1] == 1
+        assert obs["escaped/value"][-1] == 2
+        assert f["parameters/cfpd"].attrs["finished"]
+        assert json.loads(f["parameters/cfpd"].attrs["settings"]) == {"deltaT": 0.05}
+    state = h5md.read_state(w.path)
     for fld in fields(ParticleSet):
         a, b = getattr(state, fld.name), getattr(p, fld.name)
         assert a.dtype == b.dtype and a.shape == b.shape, fld.name
         np.testing.assert_array_equal(a, b, err_msg=fld.name)
+    back = h5md.read_trajectory(w.path)
+    for name in ("index", "ids", "times", "r", "v", "fate", "final_r", "final_t"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(traj, name), err_msg=name)
 
 
-def test_hdf5_empty_set(tmp_path):
+def test_h5md_resume_cuts_back_to_the_checkpoint(tmp_path):
+    """A run stopped after output 4 (with one frame beyond its checkpoint in the file) and
+    continued from output 4 gives the same file content as one never stopped."""
+    import h5py
+
+    ref, _ = h5md_run(tmp_path / "ref.h5")
+    h5md_run(tmp_path / "cont.h5", stop_after=4)
+    with h5py.File(tmp_path / "cont.h5") as f:
+        assert f["particles/tracked/position/step"].shape == (6,)
+        assert not f["parameters/cfpd"].attrs["finished"]
+    h5md_run(tmp_path / "cont.h5", resume=5)
+    with h5py.File(ref.path) as a, h5py.File(tmp_path / "cont.h5") as b:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                np.testing.assert_array_equal(obj[()], b[name][()], err_msg=name)
+        a.visititems(visit)
+
+
+def test_h5md_empty_set(tmp_path):
+    from cfpd_foam.io import h5md
+
     p = particles(0)
-    traj = trajectory.new_trajectory(0, 3)
-    trajectory.record(traj, 0, 0.0, p)
-    path = hdf5.write_hdf5(tmp_path / "e.h5", traj, p, {})
-    assert hdf5.read_state(path).n == 0
+    w = h5md.H5MDWriter(tmp_path / "e.h5", p, np.zeros(0, np.int64), PATCHES, {},
+                        rotation=False, bounds=np.zeros((2, 3)))
+    w.append(0, 0.0, p)
+    w.finish(p)
+    assert h5md.read_state(w.path).n == 0
+    assert h5md.read_frames(w.path)[2].shape == (1, 0, 3)
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path):
+    from cfpd_foam.io import checkpoint
+
+    _, p, _ = run()
+    gap, stats = np.linspace(0, 1, p.n), np.arange(p.n * 3).reshape(p.n, 3)
+    scheme = np.ones(p.n, np.int8)
+    path = checkpoint.write_checkpoint(tmp_path / "checkpoint.npz", p, gap, stats, scheme,
+                                       {"k": 4, "t": 0.4, "overrides": {"seed": "3"}})
+    assert not list(tmp_path.glob(".*tmp*"))  # the temporary file was renamed
+    ck = checkpoint.read_checkpoint(path)
+    assert ck.k == 4 and ck.meta["overrides"] == {"seed": "3"}
+    for fld in fields(ParticleSet):
+        a, b = getattr(ck.particles, fld.name), getattr(p, fld.name)
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b, err_msg=fld.name)
+    np.testing.assert_array_equal(ck.stats, stats)
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(checkpoint.CheckpointError, match="unreadable checkpoint"):
+        checkpoint.read_checkpoint(path)
+    with pytest.raises(checkpoint.CheckpointError, match="no checkpoint"):
+        checkpoint.read_checkpoint(tmp_path / "none.npz")
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    from cfpd_foam.io.atomic import atomic_path, write_text
+
+    target = write_text(tmp_path / "a.json", "old")
+    with pytest.raises(OSError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise OSError(28, "No space left on device")
+    assert target.read_text() == "old"
+    assert [q.name for q in tmp_path.iterdir()] == ["a.json"]
+
+
+def test_pvd_entries_relative_to_the_pvd_from_any_cwd(tmp_path, monkeypatch):
+    """Defect 6: a relative run folder gave DataSet entries relative to the cwd."""
+    import pyvista as pv
+
+    (tmp_path / "case").mkdir()
+    monkeypatch.chdir(tmp_path)
+    traj, p, _ = run()
+    pvd = vtk.write_positions_series(Path("case/run"), traj, p)
+    files = [d.get("file") for d in ET.parse(pvd).getroot().findall("./Collection/DataSet")]
+    assert files[0] == "positions/positions_0000.vtp"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    reader = pv.get_reader(str(tmp_path / "case/run/positions.pvd"))
+    reader.set_active_time_value(reader.time_values[3])
+    assert reader.read()[0].n_points == 5
 
 
 # --------------------------------------------------------------------------- summary

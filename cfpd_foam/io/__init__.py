@@ -1,4 +1,5 @@
-"""Output of a tracking run: run folders, track recorder, VTK, HDF5 and the fate summary.
+"""Output of a tracking run: run folders, the run recorder (H5MD frames, VTK frames and
+checkpoints written as the run goes), VTK, H5MD and the fate summary.
 
 The writers import pyvista/vtk and h5py only when first used.
 """
@@ -13,7 +14,6 @@ from .summary import format_summary, summarize, write_summary
 from .trajectory import (
     Trajectory,
     mark_fates,
-    n_outputs,
     new_trajectory,
     record,
     track_points,
@@ -25,13 +25,14 @@ _LAZY = {
     "write_positions_series": "vtk",
     "write_positions_frame": "vtk",
     "write_pvd": "vtk",
-    "write_hdf5": "hdf5",
-    "read_state": "hdf5",
-    "read_meta": "hdf5",
+    "H5MDWriter": "h5md",
+    "read_state": "h5md",
+    "read_trajectory": "h5md",
+    "read_frames": "h5md",
 }
 
 __all__ = [
-    "Trajectory", "format_summary", "mark_fates", "n_outputs", "new_run_dir", "new_trajectory",
+    "Trajectory", "format_summary", "mark_fates", "new_run_dir", "new_trajectory",
     "next_run_name", "record", "summarize", "track_points", "track_selection",
     "write_summary", *_LAZY,
 ]

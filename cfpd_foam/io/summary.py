@@ -123,11 +123,11 @@ def json_default(x: Any) -> Any:
 
 
 def write_summary(path: str | Path, summary: Mapping[str, Any]) -> Path:
-    """Write a summary dict as JSON (indent 2); numpy values are converted.  Returns path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(summary, indent=2, default=json_default) + "\n")
-    return path
+    """Write a summary dict as JSON (indent 2), atomically; numpy values are converted.
+    Returns path."""
+    from .atomic import write_text
+
+    return write_text(path, json.dumps(summary, indent=2, default=json_default) + "\n")
 
 
 def _fmt_t(x: float | None) -> str:

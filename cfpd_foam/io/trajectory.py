@@ -76,12 +76,6 @@ def track_selection(n: int, max_tracks: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_tracks).round().astype(np.int64))
 
 
-def n_outputs(end_time: float, write_interval: float, start: float = 0.0) -> int:
-    """Capacity K for a run from ``start`` to ``end_time`` [s] written every
-    ``write_interval`` [s]: the initial output, one per interval, and a final one."""
-    return int(np.ceil((end_time - start) / write_interval - 1e-9)) + 2
-
-
 def new_trajectory(n: int, k_max: int, index: np.ndarray | None = None) -> Trajectory:
     """An empty Trajectory for ``k_max`` output times of the particles ``index`` (default
     all ``n``) of an N = ``n`` ParticleSet.  Positions and velocities are NaN until

@@ -6,6 +6,7 @@ headers; the series is indexed by a ParaView ``.pvd`` collection (timestep = tim
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -17,18 +18,23 @@ from .trajectory import Trajectory, all_track_points, positions_at
 
 
 def _write_vtp(path: Path, mesh) -> None:
-    """Write a pyvista/VTK PolyData as binary appended zlib-compressed XML."""
+    """Write a pyvista/VTK PolyData as binary appended zlib-compressed XML, atomically."""
     import vtk
 
-    w = vtk.vtkXMLPolyDataWriter()
-    w.SetFileName(str(path))
-    w.SetInputData(mesh)
-    w.SetDataModeToAppended()
-    w.EncodeAppendedDataOff()
-    w.SetCompressorTypeToZLib()
-    w.SetHeaderTypeToUInt64()
-    if w.Write() != 1:
-        raise OSError(f"{path}: VTK could not write this file")
+    from .atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        w = vtk.vtkXMLPolyDataWriter()
+        w.SetFileName(str(tmp))
+        w.SetInputData(mesh)
+        w.SetDataModeToAppended()
+        w.EncodeAppendedDataOff()
+        w.SetCompressorTypeToZLib()
+        w.SetCompressionLevel(1)
+        w.SetHeaderTypeToUInt64()
+        if w.Write() != 1 or not tmp.is_file():
+            raise OSError(f"{path}: VTK could not write this file (disk full or not "
+                          "writable?)")
 
 
 def _lines_connectivity(counts: np.ndarray) -> np.ndarray:
@@ -117,24 +123,25 @@ def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: n
 
 
 def write_pvd(path: str | Path, entries: Sequence[tuple[float, str | Path]]) -> Path:
-    """Write a ParaView collection ``.pvd`` of (time [s], file) pairs; files are written
-    relative to the ``.pvd``'s folder when they are inside it."""
+    """Write a ParaView collection ``.pvd`` of (time [s], file) pairs, atomically.
+
+    Each file is written relative to the ``.pvd``'s folder (whatever the current working
+    directory is and whether the paths given are absolute or relative to it), so the
+    collection opens from anywhere and moves with its folder.
+    """
+    from .atomic import write_text
+
     path = Path(path)
+    base = path.parent.resolve()
     lines = ['<?xml version="1.0"?>',
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
              "  <Collection>"]
     for t, f in entries:
-        f = Path(f)
-        try:
-            f = f.relative_to(path.parent) if f.is_absolute() else f
-        except ValueError:
-            pass
+        f = Path(os.path.relpath(Path(f).resolve(), base))
         lines.append(f'    <DataSet timestep="{float(t):.17g}" group="" part="0" '
                      f"file={quoteattr(f.as_posix())}/>")
     lines += ["  </Collection>", "</VTKFile>", ""]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines))
-    return path
+    return write_text(path, "\n".join(lines))
 
 
 def write_positions_series(dir: str | Path, traj: Trajectory, particles: ParticleSet

@@ -1,0 +1,176 @@
+"""What a run writes while it goes: H5MD frames, position frames, checkpoints.
+
+``RunRecorder.on_output`` is the stepping loop's output callback: it appends the frame of
+the tracked particles to ``trajectories.h5`` (H5MD), writes ``positions/positions_NNNN.vtp``
+and, when due, flushes both and writes ``checkpoint.npz``.  ``finish`` writes what needs
+the whole run (``tracks.vtp``, ``positions.pvd``, the final particle state).  Every file
+is written atomically except the H5MD file, which is appended to and flushed before each
+checkpoint (a restart cuts it back to the checkpoint's frames).  The time spent writing is
+accumulated in ``write_s``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..particles import ACTIVE, ParticleSet
+from .checkpoint import CHECKPOINT, Checkpoint, write_checkpoint
+from .trajectory import track_selection
+
+H5MD_FILE = "trajectories.h5"
+
+
+class OutputError(Exception):
+    """A writer failed (disk full, folder not writable); the message names the file."""
+
+
+def _os_error(path: Path, exc: OSError) -> OutputError:
+    why = exc.strerror or str(exc)
+    return OutputError(f"{path}: could not write it ({why}). Free disk space or fix the "
+                       "folder's permissions")
+
+
+class RunRecorder:
+    """Writes a run's outputs as it goes (see the module docstring).
+
+    Args:
+        folder: the run's working folder.
+        job: the ``simulate.Job``; patch_names: (P,) patch names.
+        meta: JSON-able checkpoint metadata that does not change during the run
+            (``overrides``, ``settings``, ``mesh_key``).
+        resume: the checkpoint a restart continues from (None: a new run).
+    """
+
+    def __init__(self, folder: Path, job, patch_names: Sequence[str], meta: dict[str, Any],
+                 resume: Checkpoint | None = None) -> None:
+        from .h5md import H5MDWriter
+
+        self.folder = Path(folder)
+        self.job = job
+        self.cfg = cfg = job.cfg
+        self.meta = meta
+        self.patch_names = list(patch_names)
+        self.write_s = 0.0
+        p = job.particles
+        self.index = track_selection(p.n, cfg.output.max_track_particles)
+        self.sch = cfg.schedule
+        ck = cfg.output.checkpoint_interval
+        duration = float(self.sch.times[-1] - self.sch.times[0])
+        self.ck_interval = ck if ck > 0 else duration / 10.0
+        self.last_ck_t = float(self.sch.times[0])
+        self.timings_before: dict[str, float] = {}
+        self.h5 = None
+        t0 = time.perf_counter()
+        try:
+            if cfg.output.hdf5 or cfg.output.tracks:
+                bounds = np.stack([job.case.mesh.points.min(0), job.case.mesh.points.max(0)])
+                self.h5 = H5MDWriter(
+                    self.folder / H5MD_FILE, p, self.index, self.patch_names, meta["settings"],
+                    rotation=job.setup.rotation, bounds=bounds,
+                    resume_frames=None if resume is None else resume.k + 1)
+        except OSError as exc:
+            raise _os_error(self.folder / H5MD_FILE, exc) from None
+        if resume is not None:
+            self.last_ck_t = float(resume.meta["t"])
+            self.timings_before = dict(resume.meta.get("timings", {}))
+        self.write_s += time.perf_counter() - t0
+
+    # -- during the run ---------------------------------------------------------------
+    def frame_path(self, k: int) -> Path:
+        """``positions/positions_NNNN.vtp`` of output k."""
+        return self.folder / "positions" / f"positions_{k:04d}.vtp"
+
+    def on_output(self, k: int, t: float, p: ParticleSet) -> None:
+        """Record output ``k`` at time ``t`` [s]; checkpoint when due."""
+        t0 = time.perf_counter()
+        step = int(self.sch.steps_done[k])
+        if self.h5 is not None:
+            try:
+                self.h5.append(step, t, p)
+            except OSError as exc:
+                raise _os_error(self.h5.path, exc) from None
+        if self.cfg.output.positions:
+            from .vtk import write_positions_frame
+
+            i = self.index
+            v = p.v[i].copy()
+            fate = p.fate[i]
+            v[fate != ACTIVE] = 0.0  # deposited / escaped: at rest at the fate point
+            path = self.frame_path(k)
+            try:
+                write_positions_frame(path, p.r[i], p.id[i], v, 2.0 * p.a[i], fate)
+            except OSError as exc:
+                raise _os_error(path, exc) from None
+        self.write_s += time.perf_counter() - t0
+        if k > 0 and t - self.last_ck_t >= self.ck_interval * (1 - 1e-9):
+            self.checkpoint(k, t, "interval")
+
+    def checkpoint(self, k: int, t: float, reason: str,
+                   timings: dict[str, float] | None = None) -> Path:
+        """Flush the H5MD file and the .pvd, then write ``checkpoint.npz`` for the state at
+        output ``k`` (time ``t`` [s])."""
+        t0 = time.perf_counter()
+        job = self.job
+        path = self.folder / CHECKPOINT
+        try:
+            if self.h5 is not None:
+                self.h5.flush()
+            self.write_pvd(k)
+            meta = {**self.meta, "k": int(k), "t": float(t),
+                    "step": int(self.sch.steps_done[k]), "reason": reason,
+                    "timings": timings or self.timings_before}
+            write_checkpoint(path, job.particles, job.setup.gap, job.setup.stats,
+                             job.setup.scheme, meta)
+        except OSError as exc:
+            raise _os_error(path, exc) from None
+        self.last_ck_t = t
+        self.write_s += time.perf_counter() - t0
+        return path
+
+    def write_pvd(self, k: int) -> Path | None:
+        """``positions.pvd`` listing the frames 0..k (nothing without positions output)."""
+        if not self.cfg.output.positions:
+            return None
+        from .vtk import write_pvd
+
+        entries = [(float(self.sch.times[j]), self.frame_path(j)) for j in range(k + 1)]
+        return write_pvd(self.folder / "positions.pvd", entries)
+
+    # -- at the end -------------------------------------------------------------------
+    def finish(self, k: int) -> None:
+        """Write the outputs that need the whole run: the final state into the H5MD file,
+        ``tracks.vtp`` (from the H5MD frames) and ``positions.pvd``; remove the H5MD file
+        if only tracks were asked for.  ``k``: outputs done."""
+        from .h5md import read_trajectory
+        from .vtk import write_tracks
+
+        t0 = time.perf_counter()
+        p = self.job.particles
+        current = self.folder
+        try:
+            self.write_pvd(k)
+            if self.h5 is not None:
+                current = self.h5.path
+                self.h5.finish(p)
+                if self.cfg.output.tracks:
+                    current = self.folder / "tracks.vtp"
+                    traj = read_trajectory(self.h5.path, p)
+                    write_tracks(current, traj, p, self.patch_names)
+                if not self.cfg.output.hdf5:
+                    self.h5.path.unlink()
+        except OSError as exc:
+            raise _os_error(current, exc) from None
+        self.write_s += time.perf_counter() - t0
+
+    def close(self) -> None:
+        """Flush and close the H5MD file (after an interruption or an error)."""
+        if self.h5 is not None:
+            try:
+                self.h5.close()
+            except OSError:
+                pass
