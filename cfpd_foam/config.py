@@ -445,8 +445,9 @@ output
 {
     tracks      true;       // tracks.vtp
     positions   true;       // positions/*.vtp + positions.pvd
-    hdf5        true;       // tracks.h5
+    hdf5        true;       // trajectories.h5 (H5MD, written as the run goes)
     maxTrackParticles 10000;
+    checkpointInterval 0;   // [s] simulated time between checkpoints; 0: ~10 per run
 }
 
 driver          auto;       // auto | fused | lockstep (all particles one step at a time)

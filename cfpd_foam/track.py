@@ -221,6 +221,7 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         _stop(folder, rec, job, summary, timings, "error", case, str(exc))
         raise
     timings["write_s"] = rec.write_s
+    timings["write_parts"] = dict(rec.parts)
     summary["timings"] = timings
     write_summary(run_dir / "summary.json", summary)
     (run_dir / CHECKPOINT).unlink(missing_ok=True)

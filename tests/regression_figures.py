@@ -78,7 +78,7 @@ def figures(case: Path) -> dict:
         "escaped": {k: int(v) for k, v in esc.items()},
         "interpolation_rms_error": interpolation_error(case, lc),
     }
-    from cfpd_foam.io.hdf5 import read_state
+    from cfpd_foam.io.h5md import read_state
     from cfpd_foam.particles import ESCAPED
 
     p = read_state(run_dir / "trajectories.h5")

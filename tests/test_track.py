@@ -27,7 +27,7 @@ def _quiet(**kw):
 
 
 def _final_state(run_dir):
-    from cfpd_foam.io.hdf5 import read_state
+    from cfpd_foam.io.h5md import read_state
 
     return read_state(run_dir / "trajectories.h5")
 
@@ -80,7 +80,7 @@ def test_cli_outputs_and_no_overwrite(pipe_case, capsys):
     pvd = (run / "positions.pvd").read_text()
     assert pvd.count("<DataSet") == 7          # t = 0, 0.5, ..., 3
     with h5py.File(run / "trajectories.h5") as f:
-        assert f["r"].shape[1] == 300
+        assert f["particles/tracked/position/value"].shape == (7, 300, 3)
     # a second run with the same name is refused, with a clear message
     rc = main([str(pipe_case), "--n", "10", "--end-time", "0.1", "--name", "cli_test", "-q"])
     assert rc == 2

@@ -56,6 +56,8 @@ class RunRecorder:
         self.meta = meta
         self.patch_names = list(patch_names)
         self.write_s = 0.0
+        self.parts = {"h5md_s": 0.0, "positions_s": 0.0, "checkpoint_s": 0.0,
+                      "tracks_s": 0.0}
         p = job.particles
         self.index = track_selection(p.n, cfg.output.max_track_particles)
         self.sch = cfg.schedule
@@ -94,6 +96,8 @@ class RunRecorder:
                 self.h5.append(step, t, p)
             except OSError as exc:
                 raise _os_error(self.h5.path, exc) from None
+        t1 = time.perf_counter()
+        self.parts["h5md_s"] += t1 - t0
         if self.cfg.output.positions:
             from .vtk import write_positions_frame
 
@@ -106,6 +110,7 @@ class RunRecorder:
                 write_positions_frame(path, p.r[i], p.id[i], v, 2.0 * p.a[i], fate)
             except OSError as exc:
                 raise _os_error(path, exc) from None
+        self.parts["positions_s"] += time.perf_counter() - t1
         self.write_s += time.perf_counter() - t0
         if k > 0 and t - self.last_ck_t >= self.ck_interval * (1 - 1e-9):
             self.checkpoint(k, t, "interval")
@@ -129,6 +134,7 @@ class RunRecorder:
         except OSError as exc:
             raise _os_error(path, exc) from None
         self.last_ck_t = t
+        self.parts["checkpoint_s"] += time.perf_counter() - t0
         self.write_s += time.perf_counter() - t0
         return path
 
@@ -157,10 +163,13 @@ class RunRecorder:
             if self.h5 is not None:
                 current = self.h5.path
                 self.h5.finish(p)
+                t1 = time.perf_counter()
+                self.parts["h5md_s"] += t1 - t0
                 if self.cfg.output.tracks:
                     current = self.folder / "tracks.vtp"
                     traj = read_trajectory(self.h5.path, p)
                     write_tracks(current, traj, p, self.patch_names)
+                    self.parts["tracks_s"] += time.perf_counter() - t1
                 if not self.cfg.output.hdf5:
                     self.h5.path.unlink()
         except OSError as exc:

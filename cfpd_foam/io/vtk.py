@@ -1,7 +1,8 @@
 """VTK output for ParaView: tracks as polylines, positions as a time series of point clouds.
 
-Files are VTK XML PolyData (``.vtp``), binary, appended and zlib-compressed, with 64-bit
-headers; the series is indexed by a ParaView ``.pvd`` collection (timestep = time [s]).
+Files are VTK XML PolyData (``.vtp``), binary, appended, with 64-bit headers (tracks
+zlib-compressed, the per-output position frames not); the series is indexed by a
+ParaView ``.pvd`` collection (timestep = time [s]).
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from ..particles import ACTIVE, FATE_NAMES, ParticleSet
 from .trajectory import Trajectory, all_track_points, positions_at
 
 
-def _write_vtp(path: Path, mesh) -> None:
-    """Write a pyvista/VTK PolyData as binary appended zlib-compressed XML, atomically."""
+def _write_vtp(path: Path, mesh, compress: bool = True) -> None:
+    """Write a pyvista/VTK PolyData as binary appended XML (zlib level 1 if ``compress``),
+    atomically."""
     import vtk
 
     from .atomic import atomic_path
@@ -29,8 +31,11 @@ def _write_vtp(path: Path, mesh) -> None:
         w.SetInputData(mesh)
         w.SetDataModeToAppended()
         w.EncodeAppendedDataOff()
-        w.SetCompressorTypeToZLib()
-        w.SetCompressionLevel(1)
+        if compress:
+            w.SetCompressorTypeToZLib()
+            w.SetCompressionLevel(1)
+        else:
+            w.SetCompressorTypeToNone()
         w.SetHeaderTypeToUInt64()
         if w.Write() != 1 or not tmp.is_file():
             raise OSError(f"{path}: VTK could not write this file (disk full or not "
@@ -97,7 +102,8 @@ def write_tracks(path: str | Path, traj: Trajectory, particles: ParticleSet,
 
 def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: np.ndarray,
                           diameter: np.ndarray, fate: np.ndarray) -> Path:
-    """Write one point cloud ``.vtp`` (one vertex per particle).
+    """Write one point cloud ``.vtp`` (one vertex per particle), uncompressed: one is
+    written at every output time, and zlib would make it ten times slower.
 
     Args:
         path: output file.
@@ -118,7 +124,7 @@ def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: n
         mesh.point_data["diameter"] = np.asarray(diameter, dtype=np.float64)
         mesh.point_data["fate"] = np.asarray(fate, dtype=np.int32)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, mesh)
+    _write_vtp(path, mesh, compress=False)
     return path
 
 
