@@ -51,11 +51,14 @@ def stop_on_signals() -> Iterator[StopRequest]:
             signal.signal(s, h)
 
 
-def sigterm_as_interrupt() -> None:
+def sigterm_as_interrupt():
     """Make SIGTERM raise KeyboardInterrupt (so that it ends without a traceback where
-    ``stop_on_signals`` is not active); main thread only."""
-    if threading.current_thread() is threading.main_thread():
-        def handler(signum, frame):  # noqa: ARG001
-            raise KeyboardInterrupt
+    ``stop_on_signals`` is not active); main thread only.  Returns the previous handler
+    (None if nothing was installed)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
 
-        signal.signal(signal.SIGTERM, handler)
+    def handler(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, handler)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
@@ -183,11 +184,14 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     before = rec.timings_before
     t2 = time.perf_counter()
     w0 = rec.write_s
+    run_error = None
     with stop_on_signals() as stop:
         try:
             t_end = run(job, rec.on_output, progress, threads,
                         start=0 if ck is None else ck.k, should_stop=stop)
-        except (OutputError, KeyboardInterrupt):
+        except OutputError as exc:  # the state is complete, the outputs at job.k are not
+            run_error, t_end = exc, float(cfg.schedule.times[job.k])
+        except KeyboardInterrupt:
             rec.close()
             raise
     timings["tracking_s"] = (time.perf_counter() - t2 - (rec.write_s - w0)
@@ -208,6 +212,11 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     if ck is not None:
         extra["restarted_from_t_s"] = float(ck.meta["t"])
     summary = summarize(p, loaded.mesh.patch_names, extra)
+    if run_error is not None:  # keep the last checkpoint: the frames of job.k are missing
+        summary["finished"] = False
+        _stop(folder, rec, job, summary, timings, "error", case, str(run_error),
+              checkpoint=False)
+        raise run_error
     if stop.signal is not None:
         return _stop(folder, rec, job, summary, timings, stop.signal, case), summary
     try:
@@ -256,8 +265,10 @@ def _resume(job, ck, meta: dict, path: Path) -> None:
     if ck.meta.get("mesh_key") != meta["mesh_key"]:
         raise CheckpointError(f"{path}: the mesh or flow of the case changed since this "
                               "run started; it cannot be continued. Start a new run.")
-    if ck.meta.get("settings") != meta["settings"]:
-        old, new = ck.meta.get("settings", {}), meta["settings"]
+    skip = ("case", "source", "notes")  # how the case was named, not what it is
+    old = {k: v for k, v in ck.meta.get("settings", {}).items() if k not in skip}
+    new = {k: v for k, v in meta["settings"].items() if k not in skip}
+    if old != new:
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         raise CheckpointError(
             f"{path}: the settings changed since this run started (entries: "
@@ -278,9 +289,10 @@ def _resume(job, ck, meta: dict, path: Path) -> None:
 
 
 def _stop(folder, rec, job, summary: dict, timings: dict, reason: str, case: Path,
-          error: str = "") -> Path:
-    """End an interrupted (or failed) run: checkpoint at the output reached, summary.json
-    marked unfinished, the UNFINISHED file saying how to continue."""
+          error: str = "", checkpoint: bool = True) -> Path:
+    """End an interrupted (or failed) run: checkpoint at the output reached (unless
+    ``checkpoint`` is false: the last one is kept), summary.json marked unfinished, the
+    UNFINISHED file saying how to continue."""
     from .io.recorder import OutputError
     from .io.summary import write_summary
 
@@ -288,7 +300,8 @@ def _stop(folder, rec, job, summary: dict, timings: dict, reason: str, case: Pat
     timings["write_s"] = rec.write_s
     notes = []
     try:
-        rec.checkpoint(job.k, t, reason, timings)
+        if checkpoint:
+            rec.checkpoint(job.k, t, reason, timings)
     except OutputError as exc:
         notes.append(f"no checkpoint could be written: {exc}")
     rec.close()
@@ -332,14 +345,23 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code (0 ok, 1 output error, 2 user error,
     130 / 143 stopped by Ctrl-C / SIGTERM)."""
     from .interrupt import sigterm_as_interrupt
-    from .io.checkpoint import CheckpointError
-    from .io.recorder import OutputError
-    from .io.summary import format_summary
 
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
-    sigterm_as_interrupt()
+    old_term = sigterm_as_interrupt()
+    try:
+        return _main(args)
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from .io.checkpoint import CheckpointError
+    from .io.recorder import OutputError
+    from .io.summary import format_summary
+
     restart = args.restart is not None
     try:
         run_dir, summary = run_case(

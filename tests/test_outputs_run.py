@@ -146,24 +146,23 @@ def test_ctrl_c_and_sigterm_checkpoint_and_continue(pipe_case, reference, sig, r
 SHORT = ["--model", "tracer", "--n", "40", "--no-progress", "-q", "--overwrite"]
 
 
-@pytest.mark.parametrize("opts, n_out", [
-    (["--dt", "3e-3"], 101),
-    (["--dt", "7e-3"], 101),
-    (["--dt", "1e-2", "--write-interval", "0.014"], 73),
-    (["--dt", "0.4"], 4),
-    (["--dt", "0.6"], 3),
+@pytest.mark.parametrize("dt, w, n_out", [
+    ("3e-3", "0.01", 101),
+    ("7e-3", "0.01", 101),
+    ("1e-2", "0.014", 73),
+    ("0.4", "0.4", 4),
+    ("0.6", "0.6", 3),
 ])
-def test_any_dt_and_write_interval_end_at_end_time(pipe_case, opts, n_out):
+def test_any_dt_and_write_interval_end_at_end_time(pipe_case, dt, w, n_out):
     """Defect 1: these crashed after the tracking (IndexError) or ended at 0.8 / 1.2 s."""
     from cfpd_foam.schedule import make_schedule
 
-    assert main([str(pipe_case), *SHORT, "--end-time", "1", *opts, "--name", "sched"]) == 0
+    assert main([str(pipe_case), *SHORT, "--end-time", "1", "--dt", dt, "--write-interval",
+                 w, "--name", "sched"]) == 0
     run = _runs(pipe_case) / "sched"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["end_time_s"] == 1.0 and summary["finished"]
-    dt = float(opts[1])
-    w = float(opts[3]) if len(opts) > 2 else max(1.0 / 100, dt)
-    sch = make_schedule(0.0, 1.0, dt, w)
+    sch = make_schedule(0.0, 1.0, float(dt), float(w))
     with h5py.File(run / "trajectories.h5") as f:
         np.testing.assert_array_equal(f["particles/tracked/position/time"][()], sch.times)
         np.testing.assert_array_equal(f["particles/tracked/position/step"][()],
@@ -178,7 +177,8 @@ def test_shortened_last_step_has_its_length(pipe_case):
     u = 2 U (1 - r^2 / R^2): t = 1 s, where the old rounding stopped at 0.8 s (-20 %) and a
     ceiling would go to 1.2 s (+20 %).  Tolerance 6 %: the coarse mesh's interpolated
     velocity is 1-3 % slow, and up to 8 % at r = 0.8 R (test_track), so radii <= 0.6 R."""
-    assert main([str(pipe_case), *SHORT, "--end-time", "1", "--dt", "0.4", "--injection",
+    assert main([str(pipe_case), *SHORT, "--end-time", "1", "--dt", "0.4",
+                 "--write-interval", "0.4", "--injection",
                  "box", "--set", "injection.min=(1e-3 -3e-4 -3e-4)", "--set",
                  "injection.max=(2e-3 3e-4 3e-4)", "--name", "short"]) == 0
     run = _runs(pipe_case) / "short"
@@ -252,7 +252,8 @@ def test_outputs_open_from_another_directory(pipe_case, tmp_path, monkeypatch):
     import pyvista as pv
 
     monkeypatch.chdir(pipe_case.parent)
-    assert main([pipe_case.name, *SHORT, "--end-time", "0.5", "--name", "relpath"]) == 0
+    assert main([pipe_case.name, *SHORT, "--end-time", "0.5", "--write-interval", "0.005",
+                 "--name", "relpath"]) == 0
     run = (_runs(pipe_case) / "relpath").resolve()
     monkeypatch.chdir(tmp_path)
     reader = pv.get_reader(str(run / "positions.pvd"))
