@@ -219,9 +219,10 @@ class H5MDWriter:
         return self.k + len(self._buf)
 
     def flush(self) -> None:
-        """Write the buffered frames and flush the file to disk."""
-        self._write_buffer()
-        self.f.flush()
+        """Write the buffered frames and flush the file to disk (nothing once closed)."""
+        if self.f.id.valid:
+            self._write_buffer()
+            self.f.flush()
 
     def truncate(self, k: int) -> None:
         """Keep only the first ``k`` frames (a restart), dropping any buffered ones."""

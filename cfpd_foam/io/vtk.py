@@ -1,8 +1,9 @@
 """VTK output for ParaView: tracks as polylines, positions as a time series of point clouds.
 
-Files are VTK XML PolyData (``.vtp``), binary, appended, with 64-bit headers (tracks
-zlib-compressed, the per-output position frames not); the series is indexed by a
-ParaView ``.pvd`` collection (timestep = time [s]).
+Files are VTK XML PolyData (``.vtp``), raw binary appended (``vtkxml``: written with numpy,
+no VTK objects), with 64-bit headers; the series is indexed by a ParaView ``.pvd``
+collection (timestep = time [s]).  Tracks store float32 points, velocities and speeds
+(the precision of the recorded frames), float64 times.
 """
 
 from __future__ import annotations
@@ -16,30 +17,7 @@ import numpy as np
 
 from ..particles import ACTIVE, FATE_NAMES, ParticleSet
 from .trajectory import Trajectory, all_track_points, positions_at
-
-
-def _write_vtp(path: Path, mesh, compress: bool = True) -> None:
-    """Write a pyvista/VTK PolyData as binary appended XML (zlib level 1 if ``compress``),
-    atomically."""
-    import vtk
-
-    from .atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        w = vtk.vtkXMLPolyDataWriter()
-        w.SetFileName(str(tmp))
-        w.SetInputData(mesh)
-        w.SetDataModeToAppended()
-        w.EncodeAppendedDataOff()
-        if compress:
-            w.SetCompressorTypeToZLib()
-            w.SetCompressionLevel(1)
-        else:
-            w.SetCompressorTypeToNone()
-        w.SetHeaderTypeToUInt64()
-        if w.Write() != 1 or not tmp.is_file():
-            raise OSError(f"{path}: VTK could not write this file (disk full or not "
-                          "writable?)")
+from .vtkxml import write_polydata
 
 
 def _lines_connectivity(counts: np.ndarray) -> np.ndarray:
@@ -76,34 +54,29 @@ def write_tracks(path: str | Path, traj: Trajectory, particles: ParticleSet,
     Returns:
         the path written.
     """
-    import pyvista as pv
-
     path = Path(path)
     if traj.k == 0:
         raise ValueError("the trajectory holds no output yet: record() at least once")
     counts, times, r, v = all_track_points(traj)
-    mesh = pv.PolyData(r, lines=_lines_connectivity(counts)) if r.size else pv.PolyData()
     p = traj.index
-    if r.size:
-        mesh.point_data["time"] = times
-        mesh.point_data["velocity"] = v
-        mesh.point_data["speed"] = np.linalg.norm(v, axis=1)
-        mesh.cell_data["id"] = particles.id[p].astype(np.int64)
-        mesh.cell_data["fate"] = particles.fate[p].astype(np.int32)
-        mesh.cell_data["patch"] = particles.patch[p].astype(np.int32)
-        mesh.cell_data["diameter"] = 2.0 * particles.a[p]
-        mesh.cell_data["t_fate"] = particles.t_fate[p].astype(np.float64)
-    mesh.field_data["patch_names"] = np.array(list(patch_names) or [""], dtype=str)
-    mesh.field_data["fate_names"] = np.array([FATE_NAMES[i] for i in sorted(FATE_NAMES)])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, mesh)
+    v32 = v.astype(np.float32)
+    write_polydata(
+        path, r.astype(np.float32), line_counts=counts,
+        point_data={"time": times, "velocity": v32, "speed": np.linalg.norm(v32, axis=1)},
+        cell_data={"id": particles.id[p].astype(np.int64),
+                   "fate": particles.fate[p].astype(np.int32),
+                   "patch": particles.patch[p].astype(np.int32),
+                   "diameter": 2.0 * particles.a[p],
+                   "t_fate": particles.t_fate[p].astype(np.float64)},
+        field_strings={"patch_names": list(patch_names) or [""],
+                       "fate_names": [FATE_NAMES[i] for i in sorted(FATE_NAMES)]})
     return path
 
 
 def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: np.ndarray,
                           diameter: np.ndarray, fate: np.ndarray) -> Path:
-    """Write one point cloud ``.vtp`` (one vertex per particle), uncompressed: one is
-    written at every output time, and zlib would make it ten times slower.
+    """Write one point cloud ``.vtp`` (one vertex per particle), atomically; uncompressed:
+    one is written at every output time.
 
     Args:
         path: output file.
@@ -111,21 +84,12 @@ def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: n
         diameter: (M,) [m]; fate: (M,) ACTIVE / DEPOSITED / ESCAPED.
     Point data: ``id``, ``velocity`` (3), ``speed``, ``diameter``, ``fate``.
     """
-    import pyvista as pv
-
-    path = Path(path)
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
-    mesh = pv.PolyData(r) if r.size else pv.PolyData()
-    if r.size:
-        v = np.nan_to_num(np.asarray(v, dtype=np.float64).reshape(-1, 3))
-        mesh.point_data["id"] = np.asarray(ids, dtype=np.int64)
-        mesh.point_data["velocity"] = v
-        mesh.point_data["speed"] = np.linalg.norm(v, axis=1)
-        mesh.point_data["diameter"] = np.asarray(diameter, dtype=np.float64)
-        mesh.point_data["fate"] = np.asarray(fate, dtype=np.int32)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, mesh, compress=False)
-    return path
+    v = np.nan_to_num(np.asarray(v, dtype=np.float64).reshape(-1, 3))
+    return write_polydata(path, r, verts=True, point_data={
+        "id": np.asarray(ids, dtype=np.int64), "velocity": v,
+        "speed": np.linalg.norm(v, axis=1), "diameter": np.asarray(diameter, np.float64),
+        "fate": np.asarray(fate, dtype=np.int32)})
 
 
 def write_pvd(path: str | Path, entries: Sequence[tuple[float, str | Path]]) -> Path:
