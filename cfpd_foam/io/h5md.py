@@ -73,10 +73,11 @@ def _elements(rotation: bool) -> dict[str, tuple[int | None, str, str]]:
     return out
 
 
-def _frame(name: str, p: ParticleSet, idx: np.ndarray) -> np.ndarray:
+def _frame(name: str, dtype: str, p: ParticleSet, idx: np.ndarray) -> np.ndarray:
     src = {"position": p.r, "velocity": p.v, "angular_velocity": p.omega, "orientation": p.q,
            "fate": p.fate}[name]
-    return src[idx]
+    # converted here: numpy's cast is several times faster than HDF5's on write
+    return src[idx].astype(dtype)
 
 
 class H5MDWriter:
@@ -182,7 +183,8 @@ class H5MDWriter:
     # -- frames -----------------------------------------------------------------------
     def append(self, step: int, t: float, particles: ParticleSet) -> None:
         """Add the frame at step ``step``, time ``t`` [s] (buffered; see ``flush``)."""
-        data = {name: _frame(name, particles, self.index) for name in self.elements}
+        data = {name: _frame(name, e[1], particles, self.index)
+                for name, e in self.elements.items()}
         f = particles.fate
         counts = np.array([np.count_nonzero(f == c) for c in (ACTIVE, DEPOSITED, ESCAPED)])
         self._buf.append((int(step), float(t), data, counts))
