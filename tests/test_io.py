@@ -96,6 +96,45 @@ def test_run_dir_bad_names(tmp_path, name):
         rundir.new_run_dir(tmp_path, name)
 
 
+def test_overwrite_writes_beside_the_old_run_and_swaps_on_commit(tmp_path):
+    """Defect 3: --overwrite must not remove the earlier result before the new run has
+    finished."""
+    old = rundir.start_run(tmp_path, "trial")
+    assert old.work == old.final and (old.work / rundir.UNFINISHED).is_file()
+    (old.work / "summary.json").write_text("old")
+    old.commit()
+    assert not (old.final / rundir.UNFINISHED).exists()
+    new = rundir.start_run(tmp_path, "trial", overwrite=True)
+    assert new.work.name == ".trial.partial" and new.final == old.final
+    (new.work / "summary.json").write_text("new")
+    assert (old.final / "summary.json").read_text() == "old"  # untouched until commit
+    assert new.commit() == old.final
+    assert (old.final / "summary.json").read_text() == "new"
+    assert sorted(q.name for q in rundir.runs_root(tmp_path).iterdir()) == ["trial"]
+
+
+def test_find_restart(tmp_path):
+    from cfpd_foam.io.checkpoint import CHECKPOINT
+
+    with pytest.raises(ConfigError, match="no unfinished run"):
+        rundir.find_restart(tmp_path)
+    a = rundir.start_run(tmp_path, "a")
+    (a.work / CHECKPOINT).write_bytes(b"x")
+    b = rundir.start_run(tmp_path)
+    (b.work / CHECKPOINT).write_bytes(b"x")
+    assert rundir.find_restart(tmp_path).work == b.work  # the most recent one
+    assert rundir.find_restart(tmp_path, "a").work == a.work
+    a.commit()
+    with pytest.raises(ConfigError, match="finished"):
+        rundir.find_restart(tmp_path, "a")
+    with pytest.raises(ConfigError, match="no unfinished run 'zz'"):
+        rundir.find_restart(tmp_path, "zz")
+    c = rundir.start_run(tmp_path, "a", overwrite=True)  # an unfinished --overwrite
+    (c.work / CHECKPOINT).write_bytes(b"x")
+    found = rundir.find_restart(tmp_path, "a")
+    assert found.work == c.work and found.final == a.final
+
+
 def test_run_dir_missing_case(tmp_path):
     with pytest.raises(ConfigError, match="case directory not found"):
         rundir.new_run_dir(tmp_path / "nope")
