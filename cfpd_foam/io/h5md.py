@@ -110,7 +110,12 @@ class H5MDWriter:
             self._create(particles, patch_names, settings, bounds)
             self.k = 0
         else:
-            self.f = h5py.File(self.path, "r+")
+            try:
+                self.f = h5py.File(self.path, "r+")
+            except OSError as exc:
+                raise OSError(f"{self.path}: cannot be reopened to continue the run ({exc}); "
+                              "HDF5 files are not crash-safe, and the run was killed while "
+                              "it was writing frames. Start a new run.") from None
             self._check(particles)
             self.truncate(resume_frames)
 

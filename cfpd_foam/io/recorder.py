@@ -76,6 +76,8 @@ class RunRecorder:
                     rotation=job.setup.rotation, bounds=bounds,
                     resume_frames=None if resume is None else resume.k + 1)
         except OSError as exc:
+            if resume is not None:
+                raise OutputError(str(exc)) from None
             raise _os_error(self.folder / H5MD_FILE, exc) from None
         if resume is not None:
             self.last_ck_t = float(resume.meta["t"])
