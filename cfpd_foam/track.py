@@ -234,7 +234,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     summary["timings"] = timings
     write_summary(run_dir / "summary.json", summary)
     (run_dir / CHECKPOINT).unlink(missing_ok=True)
-    return folder.commit(), summary
+    run_dir = folder.commit()  # finished: swapped in for an overwritten run
+    return run_dir, summary
 
 
 def _progress_bar(enabled: bool):

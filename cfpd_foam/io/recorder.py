@@ -82,6 +82,7 @@ class RunRecorder:
         if resume is not None:
             self.last_ck_t = float(resume.meta["t"])
             self.timings_before = dict(resume.meta.get("timings", {}))
+            self.write_s = float(self.timings_before.get("write_s", 0.0))
         self.write_s += time.perf_counter() - t0
 
     # -- during the run ---------------------------------------------------------------
