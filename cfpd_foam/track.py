@@ -182,8 +182,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     start_kernels(job, threads)
     timings["kernels_s"] = time.perf_counter() - t_k
     before = rec.timings_before
-    t2 = time.perf_counter()
-    w0 = rec.write_s
+    t2, c2 = time.perf_counter(), time.process_time()
+    w0, wc0 = rec.write_s, rec.write_cpu_s
     run_error = None
     with stop_on_signals() as stop:
         try:
@@ -196,6 +196,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
             raise
     timings["tracking_s"] = (time.perf_counter() - t2 - (rec.write_s - w0)
                              + before.get("tracking_s", 0.0))
+    timings["tracking_cpu_s"] = (time.process_time() - c2 - (rec.write_cpu_s - wc0)
+                                 + before.get("tracking_cpu_s", 0.0))
     if bar is not None:
         bar.close()
     finished = job.k == cfg.schedule.n_intervals or not np.any(p.fate == ACTIVE)
@@ -230,6 +232,7 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         _stop(folder, rec, job, summary, timings, "error", case, str(exc))
         raise
     timings["write_s"] = rec.write_s
+    timings["write_cpu_s"] = rec.write_cpu_s
     timings["write_parts"] = dict(rec.parts)
     summary["timings"] = timings
     write_summary(run_dir / "summary.json", summary)
@@ -299,6 +302,7 @@ def _stop(folder, rec, job, summary: dict, timings: dict, reason: str, case: Pat
 
     t = float(job.cfg.schedule.times[job.k])
     timings["write_s"] = rec.write_s
+    timings["write_cpu_s"] = rec.write_cpu_s
     notes = []
     try:
         if checkpoint:

@@ -6,7 +6,7 @@ and, when due, flushes both and writes ``checkpoint.npz``.  ``finish`` writes wh
 the whole run (``tracks.vtp``, ``positions.pvd``, the final particle state).  Every file
 is written atomically except the H5MD file, which is appended to and flushed before each
 checkpoint (a restart cuts it back to the checkpoint's frames).  The time spent writing is
-accumulated in ``write_s``.
+accumulated in ``write_s`` (wall) and ``write_cpu_s`` (process CPU time).
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ class RunRecorder:
         self.meta = meta
         self.patch_names = list(patch_names)
         self.write_s = 0.0
+        self.write_cpu_s = 0.0  # process CPU time of the writing [s]
         self.parts = {"h5md_s": 0.0, "positions_s": 0.0, "checkpoint_s": 0.0,
                       "tracks_s": 0.0}
         p = job.particles
@@ -67,7 +68,7 @@ class RunRecorder:
         self.last_ck_t = float(self.sch.times[0])
         self.timings_before: dict[str, float] = {}
         self.h5 = None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             if cfg.output.hdf5 or cfg.output.tracks:
                 bounds = np.stack([job.case.mesh.points.min(0), job.case.mesh.points.max(0)])
@@ -83,7 +84,9 @@ class RunRecorder:
             self.last_ck_t = float(resume.meta["t"])
             self.timings_before = dict(resume.meta.get("timings", {}))
             self.write_s = float(self.timings_before.get("write_s", 0.0))
+            self.write_cpu_s = float(self.timings_before.get("write_cpu_s", 0.0))
         self.write_s += time.perf_counter() - t0
+        self.write_cpu_s += time.process_time() - c0
 
     # -- during the run ---------------------------------------------------------------
     def frame_path(self, k: int) -> Path:
@@ -92,7 +95,7 @@ class RunRecorder:
 
     def on_output(self, k: int, t: float, p: ParticleSet) -> None:
         """Record output ``k`` at time ``t`` [s]; checkpoint when due."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         step = int(self.sch.steps_done[k])
         if self.h5 is not None:
             try:
@@ -115,6 +118,7 @@ class RunRecorder:
                 raise _os_error(path, exc) from None
         self.parts["positions_s"] += time.perf_counter() - t1
         self.write_s += time.perf_counter() - t0
+        self.write_cpu_s += time.process_time() - c0
         if k > 0 and t - self.last_ck_t >= self.ck_interval * (1 - 1e-9):
             self.checkpoint(k, t, "interval")
 
@@ -122,7 +126,7 @@ class RunRecorder:
                    timings: dict[str, float] | None = None) -> Path:
         """Flush the H5MD file and the .pvd, then write ``checkpoint.npz`` for the state at
         output ``k`` (time ``t`` [s])."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         job = self.job
         path = self.folder / CHECKPOINT
         try:
@@ -139,6 +143,7 @@ class RunRecorder:
         self.last_ck_t = t
         self.parts["checkpoint_s"] += time.perf_counter() - t0
         self.write_s += time.perf_counter() - t0
+        self.write_cpu_s += time.process_time() - c0
         return path
 
     def write_pvd(self, k: int) -> Path | None:
@@ -158,7 +163,7 @@ class RunRecorder:
         from .h5md import read_trajectory
         from .vtk import write_tracks
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         p = self.job.particles
         current = self.folder
         try:
@@ -178,6 +183,7 @@ class RunRecorder:
         except OSError as exc:
             raise _os_error(current, exc) from None
         self.write_s += time.perf_counter() - t0
+        self.write_cpu_s += time.process_time() - c0
 
     def close(self) -> None:
         """Flush and close the H5MD file (after an interruption or an error)."""
