@@ -76,7 +76,8 @@ def write_tracks(path: str | Path, traj: Trajectory, particles: ParticleSet,
 def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: np.ndarray,
                           diameter: np.ndarray, fate: np.ndarray) -> Path:
     """Write one point cloud ``.vtp`` (one vertex per particle), atomically; uncompressed:
-    one is written at every output time.
+    one is written at every output time.  Points float64; velocity, speed, diameter
+    float32; fate int8.
 
     Args:
         path: output file.
@@ -85,11 +86,11 @@ def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: n
     Point data: ``id``, ``velocity`` (3), ``speed``, ``diameter``, ``fate``.
     """
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
-    v = np.nan_to_num(np.asarray(v, dtype=np.float64).reshape(-1, 3))
+    v = np.nan_to_num(np.asarray(v, dtype=np.float32).reshape(-1, 3))
     return write_polydata(path, r, verts=True, point_data={
         "id": np.asarray(ids, dtype=np.int64), "velocity": v,
-        "speed": np.linalg.norm(v, axis=1), "diameter": np.asarray(diameter, np.float64),
-        "fate": np.asarray(fate, dtype=np.int32)})
+        "speed": np.linalg.norm(v, axis=1), "diameter": np.asarray(diameter, np.float32),
+        "fate": np.asarray(fate, dtype=np.int8)})
 
 
 def write_pvd(path: str | Path, entries: Sequence[tuple[float, str | Path]]) -> Path:
