@@ -144,6 +144,7 @@ class OutputConfig:
     positions: bool = True
     hdf5: bool = True
     max_track_particles: int = 10000
+    compression: str = "gzip"
     checkpoint_interval: float = 0.0
 
 
@@ -311,6 +312,9 @@ SCHEMA: tuple[Entry, ...] = (
        boolean),
     _e("output.hdf5", "true", "", "write trajectories.h5 (H5MD: tracks written as the run "
        "goes, final per-particle results)", boolean),
+    _e("output.compression", "gzip", "", "trajectories.h5 time series: gzip (level 1, with "
+       "shuffle) | none (larger files, about half the writing time)",
+       word(("gzip", "none"))),
     _e("output.checkpointInterval", "0", "s", "write checkpoint.npz (for --restart) at the "
        "first output time after every this much simulated time; 0 = about ten per run",
        number(0.0, False, unit="s")),
@@ -447,6 +451,7 @@ output
     positions   true;       // positions/*.vtp + positions.pvd
     hdf5        true;       // trajectories.h5 (H5MD, written as the run goes)
     maxTrackParticles 10000;
+    compression gzip;       // gzip | none (trajectories.h5)
     checkpointInterval 0;   // [s] simulated time between checkpoints; 0: ~10 per run
 }
 

@@ -91,16 +91,19 @@ class H5MDWriter:
         patch_names: (P,) patch names (index = ``patch``); settings: JSON-able settings.
         rotation: whether angular velocity and orientation are recorded.
         bounds: (2, 3) mesh bounding box [m] (the H5MD box, boundary none).
+        compression: "gzip" (level 1 with shuffle) or "none", for the time series.
     """
 
     def __init__(self, path: str | Path, particles: ParticleSet, index: np.ndarray,
                  patch_names: Sequence[str], settings: Mapping[str, Any], rotation: bool,
-                 bounds: np.ndarray, resume_frames: int | None = None) -> None:
+                 bounds: np.ndarray, resume_frames: int | None = None,
+                 compression: str = "gzip") -> None:
         import h5py
 
         self.path = Path(path)
         self.index = np.asarray(index, dtype=np.int64)
         self.elements = _elements(rotation)
+        self.compress = _COMPRESS if compression == "gzip" else {}
         m = self.index.shape[0]
         per_frame = max(1, m * 12)
         self.block = int(max(1, min(256, FRAME_BYTES // 4 // per_frame)))
@@ -155,7 +158,7 @@ class H5MDWriter:
             chunks = (self.block, cm) if ncomp is None else (self.block, cm, ncomp)
             maxshape = (None, m if m else None, *shape[2:])
             v = e.create_dataset("value", shape=shape, maxshape=maxshape,
-                                 dtype=dtype, chunks=chunks, **(_COMPRESS if m else {}))
+                                 dtype=dtype, chunks=chunks, **(self.compress if m else {}))
             v.attrs["unit"] = unit
         g.create_dataset("id", data=p.id[self.index].astype(np.int64))
         g.create_dataset("radius", data=p.a[self.index]).attrs["unit"] = "m"

@@ -75,7 +75,8 @@ class RunRecorder:
                 self.h5 = H5MDWriter(
                     self.folder / H5MD_FILE, p, self.index, self.patch_names, meta["settings"],
                     rotation=job.setup.rotation, bounds=bounds,
-                    resume_frames=None if resume is None else resume.k + 1)
+                    resume_frames=None if resume is None else resume.k + 1,
+                    compression=cfg.output.compression)
         except OSError as exc:
             if resume is not None:
                 raise OutputError(str(exc)) from None
