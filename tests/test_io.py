@@ -458,3 +458,20 @@ def test_io_package_exports():
     for name in io.__all__:
         assert callable(getattr(io, name)) or isinstance(getattr(io, name), type)
     assert Path(io.__file__).parent.name == "io"
+
+
+def test_h5md_without_compression(tmp_path):
+    import h5py
+
+    from cfpd_foam.io.h5md import H5MDWriter
+
+    p = particles()
+    w = H5MDWriter(tmp_path / "n.h5", p, np.arange(p.n), PATCHES, {}, rotation=False,
+                   bounds=np.zeros((2, 3)), compression="none")
+    w.append(0, 0.0, p)
+    w.finish(p)
+    with h5py.File(w.path) as f:
+        v = f["particles/tracked/position/value"]
+        assert v.compression is None and v.chunks is not None
+        assert "angular_velocity" not in f["particles/tracked"]
+        np.testing.assert_array_equal(v[0], p.r.astype(np.float32))
