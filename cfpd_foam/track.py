@@ -231,6 +231,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         summary["error"] = str(exc)
         _stop(folder, rec, job, summary, timings, "error", case, str(exc))
         raise
+    if rec.skipped:
+        summary["outputs_skipped"] = rec.skipped
     timings["write_s"] = rec.write_s
     timings["write_cpu_s"] = rec.write_cpu_s
     timings["write_parts"] = dict(rec.parts)

@@ -278,3 +278,16 @@ def test_outputs_open_from_another_directory(pipe_case, tmp_path, monkeypatch):
     n_track_points = pv.read(run / "tracks.vtp").n_points
     assert got[str(run / "tracks.vtp")][1] == n_track_points > 40
     assert got[str(run / "positions" / "positions_0050.vtp")][1] == 40
+
+
+def test_tracks_too_large_for_memory_are_skipped_with_a_note(pipe_case, monkeypatch):
+    import cfpd_foam.io.recorder as recorder
+
+    monkeypatch.setattr(recorder, "TRACKS_MAX_POINTS", 100)
+    assert main([str(pipe_case), *SHORT, "--end-time", "0.2", "--name", "bigtracks"]) == 0
+    run = _runs(pipe_case) / "bigtracks"
+    summary = json.loads((run / "summary.json").read_text())
+    assert not (run / "tracks.vtp").exists()
+    assert "tracks.vtp not written" in summary["outputs_skipped"][0]
+    with h5py.File(run / "trajectories.h5") as f:  # the tracks are there
+        assert f["particles/tracked/position/value"].shape[1] == 40

@@ -11,6 +11,7 @@ accumulated in ``write_s`` (wall) and ``write_cpu_s`` (process CPU time).
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,6 +24,9 @@ from .checkpoint import CHECKPOINT, Checkpoint, write_checkpoint
 from .trajectory import track_selection
 
 H5MD_FILE = "trajectories.h5"
+# tracks.vtp is built in memory (~100 bytes a point): above this many points it is skipped
+TRACKS_MAX_POINTS = 20_000_000
+log = logging.getLogger(__name__)
 
 
 class OutputError(Exception):
@@ -67,6 +71,7 @@ class RunRecorder:
         self.ck_interval = ck if ck > 0 else duration / 10.0
         self.last_ck_t = float(self.sch.times[0])
         self.timings_before: dict[str, float] = {}
+        self.skipped: list[str] = []  # outputs not written, and why
         self.h5 = None
         t0, c0 = time.perf_counter(), time.process_time()
         try:
@@ -174,7 +179,15 @@ class RunRecorder:
                 self.h5.finish(p)
                 t1 = time.perf_counter()
                 self.parts["h5md_s"] += t1 - t0
-                if self.cfg.output.tracks:
+                n_points = self.h5.n_frames * self.index.shape[0]
+                if self.cfg.output.tracks and n_points > TRACKS_MAX_POINTS:
+                    msg = (f"tracks.vtp not written: {n_points:.3g} points (output."
+                           f"maxTrackParticles x outputs) would need ~{n_points * 1e-7:.0f} "
+                           "GB of memory; the tracks are in trajectories.h5 (H5MD), or "
+                           "lower maxTrackParticles or raise writeInterval")
+                    log.warning("%s", msg)
+                    self.skipped.append(msg)
+                elif self.cfg.output.tracks:
                     current = self.folder / "tracks.vtp"
                     traj = read_trajectory(self.h5.path, p)
                     write_tracks(current, traj, p, self.patch_names)
