@@ -104,7 +104,9 @@ def test_kill_9_after_a_checkpoint_then_restart_is_bit_identical(pipe_case, refe
     shutil.rmtree(run, ignore_errors=True)
     proc = _cli(pipe_case, *LONG, "--name", "ck_kill")
     _wait_for(run / "checkpoint.npz", proc)
-    time.sleep(random.Random(os.getpid()).uniform(0.0, 0.5))
+    time.sleep(random.Random(os.getpid()).uniform(0.0, 0.2))
+    if proc.poll() is not None:
+        pytest.fail("the run finished before it could be killed; make LONG longer")
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     # the killed run is marked unfinished and its files so far are readable
