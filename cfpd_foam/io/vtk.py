@@ -1,11 +1,14 @@
 """VTK output for ParaView: tracks as polylines, positions as a time series of point clouds.
 
-Files are VTK XML PolyData (``.vtp``), binary, appended and zlib-compressed, with 64-bit
-headers; the series is indexed by a ParaView ``.pvd`` collection (timestep = time [s]).
+Files are VTK XML PolyData (``.vtp``), raw binary appended (``vtkxml``: written with numpy,
+no VTK objects), with 64-bit headers; the series is indexed by a ParaView ``.pvd``
+collection (timestep = time [s]).  Tracks store float32 points, velocities and speeds
+(the precision of the recorded frames), float64 times.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -14,21 +17,7 @@ import numpy as np
 
 from ..particles import ACTIVE, FATE_NAMES, ParticleSet
 from .trajectory import Trajectory, all_track_points, positions_at
-
-
-def _write_vtp(path: Path, mesh) -> None:
-    """Write a pyvista/VTK PolyData as binary appended zlib-compressed XML."""
-    import vtk
-
-    w = vtk.vtkXMLPolyDataWriter()
-    w.SetFileName(str(path))
-    w.SetInputData(mesh)
-    w.SetDataModeToAppended()
-    w.EncodeAppendedDataOff()
-    w.SetCompressorTypeToZLib()
-    w.SetHeaderTypeToUInt64()
-    if w.Write() != 1:
-        raise OSError(f"{path}: VTK could not write this file")
+from .vtkxml import write_polydata
 
 
 def _lines_connectivity(counts: np.ndarray) -> np.ndarray:
@@ -65,33 +54,30 @@ def write_tracks(path: str | Path, traj: Trajectory, particles: ParticleSet,
     Returns:
         the path written.
     """
-    import pyvista as pv
-
     path = Path(path)
     if traj.k == 0:
         raise ValueError("the trajectory holds no output yet: record() at least once")
     counts, times, r, v = all_track_points(traj)
-    mesh = pv.PolyData(r, lines=_lines_connectivity(counts)) if r.size else pv.PolyData()
     p = traj.index
-    if r.size:
-        mesh.point_data["time"] = times
-        mesh.point_data["velocity"] = v
-        mesh.point_data["speed"] = np.linalg.norm(v, axis=1)
-        mesh.cell_data["id"] = particles.id[p].astype(np.int64)
-        mesh.cell_data["fate"] = particles.fate[p].astype(np.int32)
-        mesh.cell_data["patch"] = particles.patch[p].astype(np.int32)
-        mesh.cell_data["diameter"] = 2.0 * particles.a[p]
-        mesh.cell_data["t_fate"] = particles.t_fate[p].astype(np.float64)
-    mesh.field_data["patch_names"] = np.array(list(patch_names) or [""], dtype=str)
-    mesh.field_data["fate_names"] = np.array([FATE_NAMES[i] for i in sorted(FATE_NAMES)])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, mesh)
+    v32 = v.astype(np.float32)
+    write_polydata(
+        path, r.astype(np.float32), line_counts=counts,
+        point_data={"time": times, "velocity": v32, "speed": np.linalg.norm(v32, axis=1)},
+        cell_data={"id": particles.id[p].astype(np.int64),
+                   "fate": particles.fate[p].astype(np.int32),
+                   "patch": particles.patch[p].astype(np.int32),
+                   "diameter": 2.0 * particles.a[p],
+                   "t_fate": particles.t_fate[p].astype(np.float64)},
+        field_strings={"patch_names": list(patch_names) or [""],
+                       "fate_names": [FATE_NAMES[i] for i in sorted(FATE_NAMES)]})
     return path
 
 
 def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: np.ndarray,
                           diameter: np.ndarray, fate: np.ndarray) -> Path:
-    """Write one point cloud ``.vtp`` (one vertex per particle).
+    """Write one point cloud ``.vtp`` (one vertex per particle), atomically; uncompressed:
+    one is written at every output time.  Points float64; velocity, speed, diameter
+    float32; fate int8.
 
     Args:
         path: output file.
@@ -99,42 +85,34 @@ def write_positions_frame(path: str | Path, r: np.ndarray, ids: np.ndarray, v: n
         diameter: (M,) [m]; fate: (M,) ACTIVE / DEPOSITED / ESCAPED.
     Point data: ``id``, ``velocity`` (3), ``speed``, ``diameter``, ``fate``.
     """
-    import pyvista as pv
-
-    path = Path(path)
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
-    mesh = pv.PolyData(r) if r.size else pv.PolyData()
-    if r.size:
-        v = np.nan_to_num(np.asarray(v, dtype=np.float64).reshape(-1, 3))
-        mesh.point_data["id"] = np.asarray(ids, dtype=np.int64)
-        mesh.point_data["velocity"] = v
-        mesh.point_data["speed"] = np.linalg.norm(v, axis=1)
-        mesh.point_data["diameter"] = np.asarray(diameter, dtype=np.float64)
-        mesh.point_data["fate"] = np.asarray(fate, dtype=np.int32)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, mesh)
-    return path
+    v = np.nan_to_num(np.asarray(v, dtype=np.float32).reshape(-1, 3))
+    return write_polydata(path, r, verts=True, point_data={
+        "id": np.asarray(ids, dtype=np.int64), "velocity": v,
+        "speed": np.linalg.norm(v, axis=1), "diameter": np.asarray(diameter, np.float32),
+        "fate": np.asarray(fate, dtype=np.int8)})
 
 
 def write_pvd(path: str | Path, entries: Sequence[tuple[float, str | Path]]) -> Path:
-    """Write a ParaView collection ``.pvd`` of (time [s], file) pairs; files are written
-    relative to the ``.pvd``'s folder when they are inside it."""
+    """Write a ParaView collection ``.pvd`` of (time [s], file) pairs, atomically.
+
+    Each file is written relative to the ``.pvd``'s folder (whatever the current working
+    directory is and whether the paths given are absolute or relative to it), so the
+    collection opens from anywhere and moves with its folder.
+    """
+    from .atomic import write_text
+
     path = Path(path)
+    base = path.parent.resolve()
     lines = ['<?xml version="1.0"?>',
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
              "  <Collection>"]
     for t, f in entries:
-        f = Path(f)
-        try:
-            f = f.relative_to(path.parent) if f.is_absolute() else f
-        except ValueError:
-            pass
+        f = Path(os.path.relpath(Path(f).resolve(), base))
         lines.append(f'    <DataSet timestep="{float(t):.17g}" group="" part="0" '
                      f"file={quoteattr(f.as_posix())}/>")
     lines += ["  </Collection>", "</VTKFile>", ""]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines))
-    return path
+    return write_text(path, "\n".join(lines))
 
 
 def write_positions_series(dir: str | Path, traj: Trajectory, particles: ParticleSet
