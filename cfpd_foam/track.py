@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="number of threads (default: all cores)")
     p.add_argument("--no-cache", action="store_true", help="do not read/write .cfpd_cache/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true",
+                   help="no report.md, plots and deposition map at the end of the run")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
     return p
 
@@ -91,9 +93,9 @@ def overrides_from_args(args: argparse.Namespace) -> dict:
 
 
 def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
-             threads: int | None = None, use_cache: bool = True, progress_bar: bool = False
-             ) -> tuple[Path, dict]:
-    """Run one tracking job and write its outputs.
+             threads: int | None = None, use_cache: bool = True, progress_bar: bool = False,
+             report: bool = False) -> tuple[Path, dict]:
+    """Run one tracking job and write its outputs (and, if ``report``, the run report).
 
     Returns:
         (run directory, summary dict).
@@ -180,7 +182,23 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     timings["write_s"] = time.perf_counter() - t3
     summary["timings"] = timings
     write_summary(run_dir / "summary.json", summary)
+    if report:
+        _write_report(run_dir, loaded)
     return run_dir, summary
+
+
+def _write_report(run_dir: Path, loaded) -> None:
+    """The run's report (``report.write_report``); a failure warns, the run stands."""
+    try:
+        from .report import write_report
+
+        rep = write_report(run_dir, mesh=loaded.mesh, U_vert=loaded.U_vert)
+        for note in rep.notes:
+            log.info("report: %s", note)
+    except Exception as exc:  # the results are written: never lose them to the report
+        log.warning("the report of %s could not be written (%s: %s); the run's results are "
+                    "complete. Try again with: python -m cfpd_foam report %s", run_dir,
+                    type(exc).__name__, exc, run_dir)
 
 
 def format_diagnostics(d: dict) -> str:
@@ -211,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         run_dir, summary = run_case(args.case, overrides_from_args(args), args.overwrite,
                                     args.threads, not args.no_cache,
-                                    progress_bar=not args.no_progress and sys.stderr.isatty())
+                                    progress_bar=not args.no_progress and sys.stderr.isatty(),
+                                    report=not args.no_report)
     except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
