@@ -218,6 +218,13 @@ def parse_axis(text: str) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    """v / |v| with components below 1e-12 set to zero (an axis along x reads (1, 0, 0))."""
+    u = np.asarray(v, dtype=np.float64) / np.linalg.norm(v)
+    u[np.abs(u) < 1e-12] = 0.0
+    return u / np.linalg.norm(u)
+
+
 def flow_axis(mesh: TetMesh, U_vert: np.ndarray | None, axis: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray, str]:
     """The main flow axis of a case.
@@ -242,13 +249,12 @@ def flow_axis(mesh: TetMesh, U_vert: np.ndarray | None, axis: np.ndarray | None 
         if axis is None and np.linalg.norm(span) > 0:
             how = (f"from the inflow patch centroid ({', '.join(names[i] for i in inflow)}) "
                    f"to the outflow one ({', '.join(names[i] for i in outflow)})")
-            return c_in, span / np.linalg.norm(span), how
+            return c_in, _unit(span), how
         origin = c_in
     else:
         origin = lo
     if axis is not None:
-        e = np.asarray(axis, dtype=np.float64)
-        return origin, e / np.linalg.norm(e), "as given"
+        return origin, _unit(axis), "as given"
     k = int(np.argmax(mesh.points.max(axis=0) - lo))
     e = np.zeros(3)
     e[k] = 1.0

@@ -44,7 +44,7 @@ def plot_efficiency(path: str | Path, rows: Sequence[tuple[str, str, int, float,
     hi = np.array([r[5] for r in rows], dtype=float)
     x = np.arange(len(rows))
     ax.bar(x, frac, color=[FATE_COLOURS.get(r[0], "#555555") for r in rows],
-           yerr=np.vstack([frac - lo, hi - frac]), capsize=5, ecolor="black")
+           yerr=np.maximum(np.vstack([frac - lo, hi - frac]), 0.0), capsize=5, ecolor="black")
     for xi, (_, _, c, f, _, h) in zip(x, rows, strict=True):
         ax.text(xi, h + 0.01, f"{c}\n{100 * f:.1f} %", ha="center", va="bottom", fontsize=8)
     ax.set_xticks(x, labels)

@@ -67,7 +67,7 @@ def _g(x: Any, fmt: str = ".4g") -> str:
 
 def _table(head: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
+    out += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
     return out
 
 
@@ -145,6 +145,8 @@ def _deposition_section(mesh: TetMesh, U_vert: np.ndarray | None, table: Particl
     rep.files["deposition_axial.png"] = plots.plot_axial(out / "deposition_axial.png", prof)
     body = []
     for i, name in enumerate(prof.patches):
+        if name == "all" and len(prof.patches) == 2:
+            continue  # one patch: the same row again
         c, area = int(prof.count[i].sum()), float(prof.area[i].sum())
         body.append([name, str(c), _g(area * 1e6), _g(c / area / duration if duration > 0
                                                       and area > 0 else None),
@@ -241,7 +243,7 @@ def _render_section(out: Path, mesh: TetMesh, dmap: DepositionMap, e: np.ndarray
     lines = ["## Pictures", ""]
     try:
         if tracks is not None and tracks.counts.size:
-            p, k = render_tracks(out / "tracks.png", mesh, dmap.faces, tracks, e)
+            p, k = render_tracks(out / "tracks.png", mesh, dmap, tracks, e)
             rep.files["tracks.png"] = p
             lines += [f"{k} of the {tracks.counts.size} recorded tracks, coloured by fate, "
                       "in the walls:", "", "![tracks](tracks.png)", ""]

@@ -34,7 +34,9 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     z2 = z * z
     centre = (k + 0.5 * z2) / (n + z2)
     half = z / (n + z2) * math.sqrt(k * (n - k) / n + 0.25 * z2)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    lo = 0.0 if k == 0 else max(0.0, min(k / n, centre - half))
+    hi = 1.0 if k == n else min(1.0, max(k / n, centre + half))
+    return lo, hi
 
 
 def residence_times(table: ParticleTable, t_end: float) -> dict[str, np.ndarray]:
