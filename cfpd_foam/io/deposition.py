@@ -238,11 +238,18 @@ def flow_axis(mesh: TetMesh, U_vert: np.ndarray | None, axis: np.ndarray | None 
         (origin (3,) [m], unit direction (3,), a sentence saying how it was chosen).
     """
     q = patch_fluxes(mesh, U_vert) if U_vert is not None else np.zeros(len(mesh.patch_names))
+    lo = mesh.points.min(axis=0)
+    names = mesh.patch_names
+    o, e, how = _flow_axis(mesh, q, axis, lo, names)
+    o[np.abs(o) < 1e-12 * float(np.ptp(mesh.points, axis=0).max())] = 0.0  # round-off
+    return o, e, how
+
+
+def _flow_axis(mesh: TetMesh, q: np.ndarray, axis: np.ndarray | None, lo: np.ndarray,
+               names: list) -> tuple[np.ndarray, np.ndarray, str]:
     inflow = np.flatnonzero(inflow_patches(q))
     thr = 0.5 * float(np.abs(q).sum())
     outflow = np.flatnonzero(q > ZERO_FLUX_TOL * thr) if thr > 0 else np.zeros(0, int)
-    lo = mesh.points.min(axis=0)
-    names = mesh.patch_names
     if inflow.size and outflow.size:
         c_in, c_out = _patch_centroid(mesh, inflow), _patch_centroid(mesh, outflow)
         span = c_out - c_in
@@ -252,13 +259,14 @@ def flow_axis(mesh: TetMesh, U_vert: np.ndarray | None, axis: np.ndarray | None 
             return c_in, _unit(span), how
         origin = c_in
     else:
-        origin = lo
+        origin = lo.copy()
     if axis is not None:
         return origin, _unit(axis), "as given"
     k = int(np.argmax(mesh.points.max(axis=0) - lo))
     e = np.zeros(3)
     e[k] = 1.0
-    return lo, e, f"the longest side of the bounding box ({'xyz'[k]}; no inflow/outflow pair)"
+    return lo.copy(), e, (f"the longest side of the bounding box ({'xyz'[k]}; no "
+                          "inflow/outflow pair)")
 
 
 @dataclass

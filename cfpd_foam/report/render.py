@@ -20,8 +20,9 @@ from ..io.vtk import _lines_connectivity
 from ..mesh import TetMesh
 from ..particles import ACTIVE, DEPOSITED, ESCAPED, FATE_NAMES
 
-FATE_RGB = {ACTIVE: (0.5, 0.55, 0.55), DEPOSITED: (0.75, 0.22, 0.17),
-            ESCAPED: (0.18, 0.53, 0.76)}
+# drawn in this order: the deposited tracks on top
+FATE_RGB = {ACTIVE: (0.5, 0.55, 0.55), ESCAPED: (0.18, 0.53, 0.76),
+            DEPOSITED: (0.75, 0.22, 0.17)}
 MAX_RENDERED_TRACKS = 400
 
 
