@@ -355,3 +355,31 @@ def test_dispatcher_usage(tmp_path, box, capsys):
     text = (run / "report.md").read_text()
     assert "no deposition map: the case's mesh could not be read" in text
     json.loads((run / "summary.json").read_text())  # untouched
+
+
+def test_track_hook_failure_only_warns(tmp_path, box, monkeypatch, caplog):
+    """The tracker's end-of-run hook: a report that fails is a warning naming the command
+    to retry; the run's files are left as they were."""
+    import logging
+    import types
+
+    import cfpd_foam.report as report_pkg
+    from cfpd_foam.track import _write_report
+
+    mesh, U = box
+    run, _ = make_run(tmp_path, mesh)
+    loaded = types.SimpleNamespace(mesh=mesh, U_vert=U)
+
+    def broken(*args, **kw):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(report_pkg, "write_report", broken)
+    with caplog.at_level(logging.WARNING, logger="cfpd_foam"):
+        _write_report(run, loaded)
+    assert "could not be written (RuntimeError: disk on fire)" in caplog.text
+    assert f"python -m cfpd_foam report {run}" in caplog.text
+    assert sorted(p.name for p in run.iterdir()) == [".cfpd_run", "summary.json",
+                                                      "trajectories.h5"]
+    monkeypatch.undo()
+    _write_report(run, loaded)              # the real one: writes the report
+    assert (run / "report.md").is_file() and (run / "tracks.png").is_file()
