@@ -81,7 +81,7 @@ def _camera(pl, mesh: TetMesh, view: tuple[np.ndarray, np.ndarray]) -> None:
     centre, dist = 0.5 * (lo + hi), float(np.linalg.norm(hi - lo))
     pl.camera_position = [tuple(centre + dist * direction), tuple(centre), tuple(up)]
     pl.reset_camera()
-    pl.camera.zoom(1.4)
+    pl.camera.zoom(1.6)   # the long axis across the 12:7 picture
 
 
 def render_tracks(path: str | Path, mesh: TetMesh, dmap: DepositionMap, tracks: TrackLines,
