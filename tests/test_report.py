@@ -383,3 +383,17 @@ def test_track_hook_failure_only_warns(tmp_path, box, monkeypatch, caplog):
     monkeypatch.undo()
     _write_report(run, loaded)              # the real one: writes the report
     assert (run / "report.md").is_file() and (run / "tracks.png").is_file()
+
+
+def test_report_mesh_mismatch(tmp_path, box):
+    """A run whose patches are not the given mesh's: the report says so and goes on."""
+    from cfpd_foam.report import write_report
+
+    mesh, U = box
+    run, _ = make_run(tmp_path, mesh)
+    other = box_mesh((2, 2, 2), LO, HI)
+    other.patch_names = ["a", "b", "c", "d", "e", "f"]
+    rep = write_report(run, mesh=other, U_vert=np.zeros((other.points.shape[0], 3)),
+                       render=False)
+    assert any("not the mesh's" in n for n in rep.notes)
+    assert "## Deposition map" not in rep.path.read_text()

@@ -78,6 +78,10 @@ def _load_mesh(summary: dict[str, Any]) -> tuple[TetMesh, np.ndarray]:
     if not case or not Path(case).is_dir():
         raise FileNotFoundError(f"the run's case {case!r} is not there any more")
     lc = load_case(case, summary.get("flow_time"))
+    n_run = summary.get("n_tets")
+    if n_run is not None and int(n_run) != lc.mesh.n_tets:
+        raise ValueError(f"the case's mesh has {lc.mesh.n_tets} tets, the run's had {n_run}: "
+                         "it changed after the run")
     return lc.mesh, lc.U_vert
 
 
@@ -221,9 +225,14 @@ def write_report(run_dir: str | Path, mesh: TetMesh | None = None,
         except Exception as exc:  # the case may be gone or changed: say so, go on
             rep.notes.append(f"no deposition map: the case's mesh could not be read ({exc})")
             mesh = None
+        sec = None
         if mesh is not None:
-            sec, dmap, e = _deposition_section(mesh, U_vert, table, summary, out, rep, axis,
-                                               bins)
+            try:
+                sec, dmap, e = _deposition_section(mesh, U_vert, table, summary, out, rep,
+                                                   axis, bins)
+            except ValueError as exc:  # the run does not fit this mesh
+                rep.notes.append(f"no deposition map: {exc}")
+        if sec is not None:
             lines += sec + [""]
             if render:
                 lines += _render_section(out, mesh, dmap, e, rep)
