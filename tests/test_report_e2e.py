@@ -20,6 +20,7 @@ from cfpd_foam.particles import DEPOSITED
 from cfpd_foam.track import main
 
 pytestmark = pytest.mark.slow
+N_BEADS = 2000
 ROOT = Path(__file__).resolve().parents[1]
 PV_OPEN = """
 import sys
@@ -33,9 +34,10 @@ print(i.GetNumberOfCells(), i.GetNumberOfPoints())
 
 @pytest.fixture(scope="module")
 def channel_run(channel_case):
-    rc = main([str(channel_case), "--n", "400", "--end-time", "6", "--write-interval", "0.5",
-               "--name", "report_test", "--overwrite", "--no-progress", "-q",
-               "--set", "output.positions=false"])
+    # the case's own settings: 10 um glass beads (2500 kg/m^3) settling, 2000 of them
+    rc = main([str(channel_case), "--n", str(N_BEADS), "--end-time", "15",
+               "--write-interval", "0.5", "--name", "report_test", "--overwrite",
+               "--no-progress", "-q", "--set", "output.positions=false"])
     assert rc == 0
     return channel_case / "postProcessing" / "cfpd" / "report_test"
 
@@ -52,7 +54,7 @@ def test_run_writes_report(channel_run, channel_loaded):
               "deposition_axial.png", "tracks.png", "deposition_map.png"):
         assert (run / f).stat().st_size > 1000, f
     n_dep = summary["deposited"]["total"]
-    assert n_dep > 50                        # beads settle: most of them land in 6 s
+    assert n_dep > 0.5 * N_BEADS             # beads settle: most of them land
     dmap = pv.read(run / "deposition.vtp")
     names = list(dmap.field_data["patch_names"])
     for patch, c in summary["deposited"]["per_patch"].items():
@@ -136,3 +138,43 @@ def test_paraview_opens_deposition_map(channel_run, tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split()[-2] == str(n_cells)
+
+
+def duct_flux_per_width(y: np.ndarray, H: float, W: float, U: float) -> np.ndarray:
+    """Q(y) = int_0^H u dz [m^2/s] of fully developed flow in an H x W duct of mean speed U
+    (Fourier series, White, Viscous Fluid Flow, Eq. 3-48)."""
+    Q = np.zeros_like(y)
+    for n in range(1, 80, 2):
+        shape_y = 1 - np.cosh(n * np.pi * (y - W / 2) / H) / np.cosh(n * np.pi * W / (2 * H))
+        Q += shape_y / n**3 * (2 * H / (n * np.pi))
+    return Q * U * H * W / np.trapezoid(Q, y)
+
+
+def test_axial_deposition_against_settling_theory(channel_run):
+    """The axial profile of the settling beads against the exact laminar result.
+
+    A bead entering at (y, z0) falls at v_s while the flux below it, q = int_0^z u dz, stays
+    the same, so it lands at x = q / v_s; with flux-weighted injection q is uniform on
+    [0, Q(y)], and the fraction deposited before x is F(x) = int min(v_s x, Q(y)) dy /
+    int Q dy (Q from the square-duct series at the mean speed 1 mm/s; v_s = 2 (rho_p -
+    rho_f) g a^2 / (9 mu)).  Compared at the 40 bin edges of deposition_axial.csv summed
+    from the inlet.  N = 2000: binomial std sqrt(F (1 - F) / N) <= 0.011, tolerance 5 sigma
+    plus 0.01 for the coarse mesh's velocity near the floor (as the total deposition test
+    in test_track) plus 0.005 for binning by face centroid (faces ~0.1 mm: half a face of
+    dF/dx = v_s / (U H) = 0.08 per mm)."""
+    H = W = 1e-3
+    U = 1e-3
+    a, rho_p = 5e-6, 2500.0
+    v_s = 2 * (rho_p - 1000.0) * 9.81 * a**2 / (9 * 1e-3)
+    y = np.linspace(0, W, 2001)
+    Q = duct_flux_per_width(y, H, W, U)
+    lines = (channel_run / "deposition_axial.csv").read_text().splitlines()
+    rows = [r for r in csv.DictReader(lines[1:]) if r["patch"] == "all"]
+    x = np.array([float(r["s_hi_m"]) for r in rows])
+    f_emp = np.cumsum([float(r["fraction_of_injected"]) for r in rows])
+    f_ref = np.array([np.trapezoid(np.minimum(v_s * xi, Q), y) for xi in x]) / \
+        np.trapezoid(Q, y)
+    tol = 5 * np.sqrt(f_ref * (1 - f_ref) / N_BEADS) + 0.015
+    print("F(x) run", np.round(f_emp[::5], 3), "theory", np.round(f_ref[::5], 3))
+    assert 0.5 < f_ref[-1] < 0.9
+    assert np.all(np.abs(f_emp - f_ref) <= tol), np.max(np.abs(f_emp - f_ref) - tol)
