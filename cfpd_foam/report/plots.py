@@ -88,7 +88,8 @@ def plot_axial(path: str | Path, prof: AxialProfile) -> Path:
             continue  # one patch: 'all' is the same line
         y = np.nan_to_num(prof.fraction_per_area[i]) * 1e-6
         ax.stairs(y, s / scale, label=f"{name} ({int(prof.count[i].sum())})",
-                  color="black" if name == "all" else None, linewidth=1.5)
+                  color="black" if name == "all" else f"C{i % 10}",
+                  linewidth=2.0 if name == "all" else 1.3)
     ax.set_xlabel(f"axial coordinate s [{unit}]")
     ax.set_ylabel("deposited fraction per area [mm$^{-2}$]")
     ax.set_title("Deposition along the flow axis", fontsize=10)

@@ -75,13 +75,18 @@ def view_direction(mesh: TetMesh, faces: np.ndarray, weight: np.ndarray | None,
     return view / np.linalg.norm(view), up / np.linalg.norm(up)
 
 
-def _camera(pl, mesh: TetMesh, view: tuple[np.ndarray, np.ndarray]) -> None:
+def _camera(pl, mesh: TetMesh, view: tuple[np.ndarray, np.ndarray], axis: np.ndarray
+            ) -> None:
+    """Camera along ``view`` = (direction, up); a slender geometry (cross extent < 0.3 of
+    its length along the axis) is zoomed so that its length spans the 12:7 picture."""
     direction, up = view
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     centre, dist = 0.5 * (lo + hi), float(np.linalg.norm(hi - lo))
+    s = mesh.points @ np.asarray(axis, float)
+    across = float(np.ptp(mesh.points - np.outer(s, axis), axis=0).max())
     pl.camera_position = [tuple(centre + dist * direction), tuple(centre), tuple(up)]
     pl.reset_camera()
-    pl.camera.zoom(1.6)   # the long axis across the 12:7 picture
+    pl.camera.zoom(1.6 if across < 0.3 * float(np.ptp(s)) else 1.05)
 
 
 def render_tracks(path: str | Path, mesh: TetMesh, dmap: DepositionMap, tracks: TrackLines,
@@ -104,7 +109,7 @@ def render_tracks(path: str | Path, mesh: TetMesh, dmap: DepositionMap, tracks: 
         pl.add_mesh(lines, color=rgb, line_width=1.2, label=f"{FATE_NAMES[code]} ({sel.size})")
     if pick.size:
         pl.add_legend(bcolor="white", face="line", size=(0.2, 0.15))
-    _camera(pl, mesh, view_direction(mesh, dmap.faces, dmap.count, axis))
+    _camera(pl, mesh, view_direction(mesh, dmap.faces, dmap.count, axis), axis)
     path = Path(path)
     pl.screenshot(str(path))
     pl.close()
@@ -124,7 +129,7 @@ def render_deposition(path: str | Path, mesh: TetMesh, dmap: DepositionMap,
     pl.add_mesh(surf, scalars="fraction per mm^2", cmap="viridis", clim=(0.0, top),
                 culling="back",
                 scalar_bar_args={"color": "black", "title": "deposited fraction per mm^2"})
-    _camera(pl, mesh, view_direction(mesh, dmap.faces, dmap.count, axis))
+    _camera(pl, mesh, view_direction(mesh, dmap.faces, dmap.count, axis), axis)
     path = Path(path)
     pl.screenshot(str(path))
     pl.close()
