@@ -62,7 +62,7 @@ def check_every_fate(lc, p, summary):
 
 def test_cli_outputs_and_no_overwrite(pipe_case, capsys):
     rc = main([str(pipe_case), "--n", "300", "--end-time", "3", "--write-interval", "0.5",
-               "--name", "cli_test", "--overwrite", "--no-progress", "-q"])
+               "--name", "cli_test", "--overwrite", "--no-progress", "-q", "--no-report"])
     assert rc == 0
     out = capsys.readouterr().out
     assert "injected" in out and "cli_test" in out
@@ -82,12 +82,15 @@ def test_cli_outputs_and_no_overwrite(pipe_case, capsys):
     with h5py.File(run / "trajectories.h5") as f:
         assert f["r"].shape[1] == 300
     # a second run with the same name is refused, with a clear message
-    rc = main([str(pipe_case), "--n", "10", "--end-time", "0.1", "--name", "cli_test", "-q"])
+    rc = main([str(pipe_case), "--n", "10", "--end-time", "0.1", "--name", "cli_test", "-q",
+               "--no-report"])
     assert rc == 2
     assert "cli_test" in capsys.readouterr().err
     # unnamed runs are numbered, never overwritten
-    rc1 = main([str(pipe_case), "--n", "5", "--end-time", "0.01", "-q", "--no-progress"])
-    rc2 = main([str(pipe_case), "--n", "5", "--end-time", "0.01", "-q", "--no-progress"])
+    rc1 = main([str(pipe_case), "--n", "5", "--end-time", "0.01", "-q", "--no-progress",
+                "--no-report"])
+    rc2 = main([str(pipe_case), "--n", "5", "--end-time", "0.01", "-q", "--no-progress",
+                "--no-report"])
     assert rc1 == rc2 == 0
     runs = sorted(d.name for d in (pipe_case / "postProcessing" / "cfpd").glob("run_*"))
     assert len(runs) >= 2 and len(set(runs)) == len(runs)
