@@ -191,26 +191,34 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_case(case_dir: str | Path, time: str | float | None = None,
-              use_cache: bool = True) -> LoadedCase:
+              use_cache: bool = True, decomposed: bool | None = None) -> LoadedCase:
     """Read a case (mesh, U, grad(U)) and build the TetMesh and vertex values.
 
     Args:
         case_dir: OpenFOAM case directory.
         time: flow time to read (None: latest with U).
         use_cache: read/write ``<case>/.cfpd_cache/``.
+        decomposed: read the ``processor*/`` directories (``foam.decomposed``): True,
+            False, or None (when the case has no solved time of its own).
 
     Raises:
         FoamCaseError with a message naming the file and the remedy.
     """
     from .case import check_case_dir, mesh_files
+    from .decomposed import decomposed_case
 
     case_dir = Path(case_dir).resolve()
-    check_case_dir(case_dir)
-    tname = select_time(case_dir, time)
+    dec = decomposed_case(case_dir, time, decomposed)  # None: read the case itself
+    if dec is None:
+        check_case_dir(case_dir)
+        tname = select_time(case_dir, time)
+        mfiles, ffiles = mesh_files(case_dir), _field_files(case_dir, tname)
+    else:
+        tname, mfiles, ffiles = dec.time, dec.mesh_files(), dec.field_files()
     cache_dir = case_dir / ".cfpd_cache"
-    mkey = mesh_hash(mesh_files(case_dir))
-    ffiles = _field_files(case_dir, tname)
-    fkey = _file_hash(ffiles) if len(ffiles) == 2 else None
+    mkey = mesh_hash(mfiles)
+    n_fields = 2 * (1 if dec is None else len(dec.processors))
+    fkey = _file_hash(ffiles) if len(ffiles) == n_fields else None
     mpath = cache_dir / f"tetmesh-{mkey}.npz"
     fpath = cache_dir / f"fields-{mkey}-{fkey}.npz"
     if use_cache and fkey and mpath.is_file() and fpath.is_file():
@@ -225,7 +233,7 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
                               cache_dir, mkey, fkey)
         except (OSError, KeyError, ValueError) as exc:
             log.warning("ignoring unreadable cache %s (%s)", cache_dir, exc)
-    fc = read_case(case_dir, tname)
+    fc = read_case(case_dir, tname) if dec is None else dec.read()
     mesh = load_tetmesh(mpath) if (use_cache and mpath.is_file()) else tetmesh_from_case(fc)
     U_vert, G_vert = vertex_fields(fc, mesh)
     if use_cache:

@@ -104,7 +104,9 @@ def list_times(case_dir: str | Path) -> list[str]:
     return sorted(times, key=float)
 
 
-def check_case_dir(case_dir: Path) -> None:
+def check_case_dir(case_dir: Path, decomposed_ok: bool = True) -> None:
+    """Raise FoamCaseError unless case_dir is a case with a mesh (its own, or, if
+    ``decomposed_ok``, in processor*/ for ``foam.decomposed``)."""
     if not case_dir.is_dir():
         raise FoamCaseError(f"{case_dir}: no such directory. Give the path of an OpenFOAM case.")
     if not (case_dir / "system" / "controlDict").is_file():
@@ -116,6 +118,8 @@ def check_case_dir(case_dir: Path) -> None:
         case_dir / "constant" / "polyMesh" / "points.gz"
     ).exists():
         if any(case_dir.glob("processor*/constant/polyMesh")):
+            if decomposed_ok:
+                return
             raise FoamCaseError(
                 f"{case_dir}: the case is decomposed (processor*/) and was not reconstructed. "
                 "Run 'reconstructParMesh -constant' and 'reconstructPar' in the case first."
@@ -293,7 +297,7 @@ def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase
             a mesh that is not purely tetrahedral (with a count of each cell kind).
     """
     case_dir = Path(case_dir).resolve()
-    check_case_dir(case_dir)
+    check_case_dir(case_dir, decomposed_ok=False)
     tname = select_time(case_dir, time)
     points = _read_points(case_dir)
     offsets, flat = _read_faces(case_dir)

@@ -13,9 +13,14 @@
 #
 #   foamSourceEnv                 source the OpenFOAM bashrc ($FOAM_BASHRC,
 #                                 default /usr/share/openfoam/etc/bashrc) safely
-#   runApp [-s sfx] [-o] app args run app, log to log.<app>[.<sfx>]; refuse if
+#   runApp [-s sfx] [-o] [-np N] app args
+#                                 run app, log to log.<app>[.<sfx>]; refuse if
 #                                 that log exists (run ./Allclean, or -o to
-#                                 overwrite); stop on failure naming the log
+#                                 overwrite); stop on failure naming the log.
+#                                 -np N (N > 1): run it on N MPI ranks
+#                                 (mpirun -np N app args -parallel)
+#   writeDecomposeParDict N       write system/decomposeParDict (N slabs along x)
+#   checkNp value                 stop unless value is a positive integer
 #   cleanFoamCase                 remove the generated mesh, time dirs other
 #                                 than 0, processor*, log.* and *.msh
 #   setWallPatches patch...       set patches in constant/polyMesh/boundary to
@@ -27,7 +32,9 @@
 #                                 stop unless the initial residuals of all the
 #                                 given fields in the last time step of a
 #                                 solver log are below their tolerances
-#   latestTime                    print the latest time directory name
+#   latestTime                    print the latest time directory name (of
+#                                 processor*/ when the case is decomposed and
+#                                 not reconstructed)
 #   meshStat key [log]            print e.g. "cells" or "points" from checkMesh
 #   calc expr                     floating-point arithmetic (awk)
 #------------------------------------------------------------------------------
@@ -78,12 +85,15 @@ foamSourceEnv() {
 FOAM_LAST_ELAPSED=0
 
 runApp() {
-    local suffix="" overwrite=false
+    local suffix="" overwrite=false np=1
     while [ $# -gt 0 ]; do
         case "$1" in
             -s | -suffix)
                 [ $# -ge 2 ] || foamDie "runApp: $1 needs an argument"
                 suffix=".$2"; shift 2 ;;
+            -np)
+                [ $# -ge 2 ] || foamDie "runApp: $1 needs an argument"
+                checkNp "$2"; np=$2; shift 2 ;;
             -o | -overwrite)
                 overwrite=true; shift ;;
             --) shift; break ;;
@@ -103,10 +113,19 @@ runApp() {
     fi
     command -v "$app" >/dev/null 2>&1 || foamDie "$app: command not found"
 
-    foamLog "Running $appName${*:+ $*}  (log: $log)"
+    local cmd=("$app" "$@")
+    if [ "$np" -gt 1 ]; then
+        command -v mpirun >/dev/null 2>&1 || foamDie "mpirun: command not found (needed for -np $np)"
+        # Open MPI refuses more ranks than cores, and running as root, unless told
+        local mpiOpts=(--oversubscribe)
+        [ "$(id -u)" -eq 0 ] && mpiOpts+=(--allow-run-as-root)
+        cmd=(mpirun "${mpiOpts[@]}" -np "$np" "$app" "$@" -parallel)
+    fi
+
+    foamLog "Running ${cmd[*]}  (log: $log)"
     local t0 rc=0
     t0=$(_foamNow)
-    "$app" "$@" > "$log" 2>&1 < /dev/null || rc=$?
+    "${cmd[@]}" > "$log" 2>&1 < /dev/null || rc=$?
     FOAM_LAST_ELAPSED=$(calc "$(_foamNow) - $t0")
 
     # OpenFOAM exits non-zero on a FatalError; also catch a FATAL that did not
@@ -145,6 +164,9 @@ cleanFoamCase() {
     done
     rm -rf processor[0-9]*
     rm -f log.* ./*.msh
+    if [ -f system/decomposeParDict ] && grep -q '^// Written by Allrun' system/decomposeParDict; then
+        rm -f system/decomposeParDict
+    fi
     # written into 0/ only if postProcess were run before the solver
     rm -f '0/grad(U)' '0/grad(U).gz'
 }
@@ -224,7 +246,49 @@ meshStat() {
 }
 
 latestTime() {
-    foamListTimes -latestTime 2>/dev/null | tail -n 1
+    local t
+    t=$(foamListTimes -latestTime 2>/dev/null | tail -n 1)
+    if [ -z "$t" ] && [ -d processor0 ]; then
+        t=$(foamListTimes -processor -latestTime 2>/dev/null | tail -n 1)
+    fi
+    printf '%s\n' "$t"
+}
+
+#------------------------------------------------------------------------------
+# Parallel runs
+#------------------------------------------------------------------------------
+
+checkNp() {
+    [[ $1 =~ ^[1-9][0-9]*$ ]] || foamDie "-np must be a positive integer, got '$1'"
+}
+
+# writeDecomposeParDict N: system/decomposeParDict for N subdomains, N slabs
+# along x (the flow axis of the bundled cases; 'hierarchical', because Debian's
+# OpenFOAM loads a dummy scotch library). The file is generated: cleanFoamCase
+# removes it again (only if it carries the "Written by Allrun" line).
+writeDecomposeParDict() {
+    checkNp "$1"
+    [ -d system ] || foamDie "writeDecomposeParDict: no system/ in $PWD"
+    cat > system/decomposeParDict <<EOF
+FoamFile
+{
+    version     2.0;
+    format      ascii;
+    class       dictionary;
+    object      decomposeParDict;
+}
+// Written by Allrun (-np $1); removed by Allclean.
+
+numberOfSubdomains $1;
+
+method          hierarchical;
+
+coeffs
+{
+    n           ($1 1 1);
+    order       xyz;
+}
+EOF
 }
 
 #------------------------------------------------------------------------------
