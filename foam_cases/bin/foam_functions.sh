@@ -116,8 +116,10 @@ runApp() {
     local cmd=("$app" "$@")
     if [ "$np" -gt 1 ]; then
         command -v mpirun >/dev/null 2>&1 || foamDie "mpirun: command not found (needed for -np $np)"
-        # Open MPI refuses more ranks than cores, and running as root, unless told
-        local mpiOpts=(--oversubscribe)
+        # Open MPI refuses more ranks than cores, and running as root, unless told;
+        # unbound ranks that yield when idle run ~3x faster on a loaded machine
+        # (measured: 20 pipe steps, 2 ranks, load ~11 on 2 cores: 51 s -> 19 s)
+        local mpiOpts=(--oversubscribe --bind-to none --mca mpi_yield_when_idle 1)
         [ "$(id -u)" -eq 0 ] && mpiOpts+=(--allow-run-as-root)
         cmd=(mpirun "${mpiOpts[@]}" -np "$np" "$app" "$@" -parallel)
     fi
