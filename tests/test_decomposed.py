@@ -162,8 +162,13 @@ def test_incomplete_decompositions_are_clear_errors(par_pipe, tmp_path, caplog):
     with pytest.raises(FoamCaseError, match=r"no solved time .* in every processor"):
         load_case(c, use_cache=False)
     # a case that is not decomposed, asked to be read as one
+    src = _sources("pipe", tmp_path / "e")
     with pytest.raises(FoamCaseError, match="not decomposed"):
-        open_decomposed(_sources("pipe", tmp_path / "e"))
+        open_decomposed(src)
+    # a collated decomposition (processors2/) is named, with what to do
+    (src / "processors2").mkdir()
+    with pytest.raises(FoamCaseError, match="processors2 is a collated decomposition"):
+        load_case(src)
 
 
 def test_allrun_parallel_options_are_checked(tmp_path):

@@ -146,6 +146,13 @@ def open_decomposed(case_dir: str | Path, time: str | float | None = None) -> De
         )
     procs = processor_dirs(case_dir)
     if not procs:
+        collated = sorted(d.name for d in case_dir.glob("processors[0-9]*") if d.is_dir())
+        if collated:
+            raise FoamCaseError(
+                f"{case_dir}: {', '.join(collated)} is a collated decomposition, which cfpd_foam "
+                "does not read. Decompose with 'decomposePar -fileHandler uncollated' (one "
+                "processorK directory per rank), or reconstruct the case (reconstructPar)."
+            )
         raise FoamCaseError(f"{case_dir}: no processor* directories; the case is not decomposed.")
     numbers = [int(_PROC.match(d.name).group(1)) for d in procs]
     missing = sorted(set(range(max(numbers) + 1)) - set(numbers))
@@ -184,7 +191,8 @@ def decomposed_case(case_dir: str | Path, time: str | float | None = None,
     if decomposed is False:
         return None
     if decomposed is None:
-        if not processor_dirs(case_dir) or _reconstructed_has(case_dir, time):
+        if _reconstructed_has(case_dir, time) or not (
+                processor_dirs(case_dir) or any(case_dir.glob("processors[0-9]*"))):
             return None
         log.info("reading the decomposed case in %s/processor*", case_dir)
     return open_decomposed(case_dir, time)
