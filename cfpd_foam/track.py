@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, help="number of threads (default: all cores)")
     p.add_argument("--no-cache", action="store_true", help="do not read/write .cfpd_cache/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true",
+                   help="no report.md, plots and deposition map at the end of the run")
     p.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
     return p
 
@@ -106,8 +108,10 @@ def overrides_from_args(args: argparse.Namespace) -> dict:
 
 def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
              threads: int | None = None, use_cache: bool = True, progress_bar: bool = False,
-             restart: bool = False, restart_name: str | None = None) -> tuple[Path, dict]:
-    """Run one tracking job (or continue one from its checkpoint) and write its outputs.
+             restart: bool = False, restart_name: str | None = None, report: bool = False
+             ) -> tuple[Path, dict]:
+    """Run one tracking job (or continue one from its checkpoint) and write its outputs
+    (and, if ``report``, the run report).
 
     Args:
         case: the solved OpenFOAM case; overrides: command-line settings (dotted keys).
@@ -246,6 +250,8 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     write_summary(run_dir / "summary.json", summary)
     (run_dir / CHECKPOINT).unlink(missing_ok=True)
     run_dir = folder.commit()  # finished: swapped in for an overwritten run
+    if report:
+        _write_report(run_dir, loaded)
     return run_dir, summary
 
 
@@ -361,6 +367,20 @@ def _stop(folder, rec, job, summary: dict, timings: dict, reason: str, case: Pat
     return folder.work
 
 
+def _write_report(run_dir: Path, loaded) -> None:
+    """The run's report (``report.write_report``); a failure warns, the run stands."""
+    try:
+        from .report import write_report
+
+        rep = write_report(run_dir, mesh=loaded.mesh, U_vert=loaded.U_vert)
+        for note in rep.notes:
+            log.info("report: %s", note)
+    except Exception as exc:  # the results are written: never lose them to the report
+        log.warning("the report of %s could not be written (%s: %s); the run's results are "
+                    "complete. Try again with: python -m cfpd_foam report %s", run_dir,
+                    type(exc).__name__, exc, run_dir)
+
+
 def format_diagnostics(d: dict) -> str:
     """One line per particle diagnostic at injection (tau_p, dt/tau_p, Re_p, St)."""
     if "tau_p_s" not in d:
@@ -406,7 +426,7 @@ def _main(args: argparse.Namespace) -> int:
             args.case, overrides_from_args(args), args.overwrite, args.threads,
             not args.no_cache, progress_bar=not args.no_progress and sys.stderr.isatty(),
             restart=restart, restart_name=args.restart if isinstance(args.restart, str)
-            else None)
+            else None, report=not args.no_report)
     except (FoamCaseError, cfgmod.ConfigError, InjectionError, FileExistsError,
             NotADirectoryError, CheckpointError) as exc:
         if isinstance(exc, OSError) and exc.filename:   # a file where a folder must go
