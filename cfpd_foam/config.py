@@ -36,7 +36,7 @@ import numpy as np
 
 from .distributions import DISTRIBUTIONS, Distribution
 from .particles import PATCH_ACTIONS
-from .physics.parts import force_terms
+from .physics.parts import drag_corrections, force_terms
 from .settings_types import (
     Bad,
     ConfigError,
@@ -172,6 +172,7 @@ class TrackConfig:
     output: OutputConfig
     driver: str = "auto"
     forces: tuple[tuple[str, dict], ...] = ()
+    drag: tuple[tuple[str, dict], ...] = ()
     case: Path = field(default=Path("."), compare=False)
     source: str = field(default="", compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)
@@ -322,7 +323,20 @@ def _force_entries() -> tuple[Entry, ...]:
     return tuple(out)
 
 
-SCHEMA = SCHEMA + _force_entries()
+def _drag_entries() -> tuple[Entry, ...]:
+    """Schema entries declared by the registered drag corrections (``physics.parts.
+    DragCorrection``): ``drag.<name>.enabled`` and one ``drag.<name>.<param>`` each."""
+    out = []
+    for name, part in drag_corrections().items():
+        out.append(_e(f"drag.{name}.enabled", "true" if part.default_on else "false", "",
+                      f"{part.help} (model {', '.join(part.models)})", boolean,
+                      f"drag.{name}.enabled"))
+        out += [_e(f"drag.{name}.{p.name}", p.default, p.unit, p.help, p.parse,
+                   f"drag.{name}.{p.name}") for p in part.params]
+    return tuple(out)
+
+
+SCHEMA = SCHEMA + _force_entries() + _drag_entries()
 
 _ENTRIES = {e.key: e for e in SCHEMA}
 # the sub-dictionaries of the top level, in schema order (``patches`` is read by its rules)
@@ -460,7 +474,25 @@ def _forces_example() -> str:
     return "\n".join(lines)
 
 
-EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace("@FORCES@\n", _forces_example())
+def _drag_example() -> str:
+    """The ``drag`` sub-dictionary of the example, from the registered corrections."""
+    lines = ["drag                        // corrections of the Stokes drag 6 pi mu a", "{"]
+    for name, part in drag_corrections().items():
+        lines.append(f"    {name}")
+        lines.append("    {")
+        on = "true" if part.default_on else "false"
+        lines.append(f"        enabled     {on};{' ' * max(1, 8 - len(on))}// {part.help}")
+        for p in part.params:
+            unit = f" [{p.unit}]" if p.unit else ""
+            lines.append(f"        {p.name:<11s} {p.default};{' ' * max(1, 8 - len(p.default))}"
+                         f"//{unit} {p.help}")
+        lines.append("    }")
+    lines += ["}", ""]
+    return "\n".join(lines)
+
+
+EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace(
+    "@FORCES@\n", _forces_example() + "\n" + _drag_example())
 
 
 # --------------------------------------------------------------------------------------
@@ -755,7 +787,8 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
                max_steps=max_steps, gravity=gravity)
     return TrackConfig(
         **top, injection=injection, particle=particle, fluid=fluid, patches=patches,
-        output=output, forces=_forces(ctx, get, vals, top["model"]), case=case,
+        output=output, forces=_forces(ctx, get, vals, top["model"]),
+        drag=_drag(ctx, get, vals, top["model"]), case=case,
         source=str(file) if exists else "defaults", notes=tuple(notes),
     )
 
@@ -778,6 +811,26 @@ def _forces(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
                     "or change 'model'.")
             continue
         out.append((name, {p.name: get(f"forces.{name}.{p.name}") for p in term.params}))
+    return tuple(out)
+
+
+def _drag(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
+          ) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The enabled drag corrections with their parameter values, in registry order; one
+    switched on for a model it does not apply to (tracer) is an error."""
+    out = []
+    for name, part in drag_corrections().items():
+        key = f"drag.{name}.enabled"
+        if not get(key):
+            continue
+        if model not in part.models:
+            if key in vals:
+                raise ConfigError(
+                    f"{ctx.where(key)}: entry '{key}': the drag correction {name} applies "
+                    f"to model {' or '.join(part.models)}, not {model}. {ctx.fix(key)} "
+                    "Switch it off or change 'model'.")
+            continue
+        out.append((name, {p.name: get(f"drag.{name}.{p.name}") for p in part.params}))
     return tuple(out)
 
 

@@ -31,7 +31,7 @@ from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
-from .physics.parts import RunContext
+from .physics.parts import RunContext, drag_corrections
 from .physics.resistance import relaxation_time, stokes_drag
 
 log = logging.getLogger(__name__)
@@ -130,11 +130,12 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
         particles.omega[:] = vorticity_half(G)
     n = particles.n
     terms = run_terms(cfg)
+    drag_factor, per_step_drag = run_drag(cfg, particles)
     if cfg.model == "tracer":
         scheme = np.full(n, SCHEME_TRACER, dtype=np.int8)
         tau = np.zeros(n)
     else:
-        tau = relaxation_time(particles.m, cfg.fluid.mu, particles.a)
+        tau = relaxation_time(particles.m, cfg.fluid.mu, particles.a) / drag_factor
         scheme = choose_scheme(cfg.delta_t, tau, cfg.integrator).astype(np.int8)
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
     if kT > 0 and n:
@@ -154,8 +155,10 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
                       rotation=cfg.rotation and cfg.model != "tracer",
                       brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
-                      driver="fused" if cfg.driver == "auto" else cfg.driver)
-    slip = terminal_slip(cfg, particles)
+                      driver="fused" if cfg.driver == "auto" else cfg.driver,
+                      drag_factor=drag_factor,
+                      schiller_naumann="schillerNaumann" in per_step_drag)
+    slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
 
@@ -167,6 +170,25 @@ def run_terms(cfg: cfgmod.TrackConfig) -> dict[str, np.ndarray]:
     ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
                      temperature=cfg.temperature)
     return pack_terms(dict(cfg.forces), ctx)
+
+
+def run_drag(cfg: cfgmod.TrackConfig, particles: ParticleSet) -> tuple[np.ndarray, set]:
+    """(N,) product of the constant drag corrections of the enabled ``drag`` parts (1 /
+    Cc) and the names of the enabled per-step ones (Schiller-Naumann)."""
+    factor = np.ones(particles.n)
+    per_step: set[str] = set()
+    if cfg.model == "tracer":
+        return factor, per_step
+    reg = drag_corrections()
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    for name, values in cfg.drag:
+        part = reg[name]
+        if part.per_step:
+            per_step.add(name)
+        else:
+            factor = factor * part.factor(values, ctx, particles.a)
+    return factor, per_step
 
 
 def terminal_slip(cfg: cfgmod.TrackConfig, particles: ParticleSet) -> np.ndarray:
@@ -190,7 +212,8 @@ def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
     if particles.n == 0 or cfg.model == "tracer":
         return {"model": cfg.model}
     mu, rho = cfg.fluid.mu, cfg.fluid.rho
-    beta = stokes_drag(mu, particles.a)
+    drag_factor, per_step = run_drag(cfg, particles)
+    beta = stokes_drag(mu, particles.a) * drag_factor
     slip_inj = np.linalg.norm(particles.v - U, axis=1)
     slip = np.maximum(slip_term, slip_inj)
     re_p = 2 * particles.a * slip * rho / mu
@@ -212,10 +235,11 @@ def diagnostics(cfg, particles: ParticleSet, U: np.ndarray, tau: np.ndarray,
         "diffusivity_m2_s": float(np.median(K_BOLTZMANN * cfg.temperature / beta))
         if cfg.model == "brownian" else 0.0,
     }
-    if re_p.max() > 1.0:
+    d["drag"] = [name for name, _ in cfg.drag]
+    if re_p.max() > 1.0 and "schillerNaumann" not in per_step:
         n_hi = int(np.sum(re_p > 1.0))
         msg = (f"particle Reynolds number up to {re_p.max():.3g} (> 1 for {n_hi} particles): "
-               "beyond the Stokes-drag / one-way-coupling limit of the model")
+               "beyond the Stokes-drag limit: switch on drag.schillerNaumann")
         log.warning(msg)
         d["warnings"] = [msg]
     return d

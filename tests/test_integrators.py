@@ -126,7 +126,7 @@ def test_coefficients_limits_and_schemes():
     beta = 6.0 * math.pi * MU * a
     out = np.empty((3, N_COEF))
     step_coefficients(np.array([0, 1, 2], np.int8), np.full(3, a), np.full(3, m),
-                      np.full(3, 0.4 * m * a * a), MU, kTm * m, dt, True, True, out)
+                      np.full(3, 0.4 * m * a * a), np.ones(3), MU, kTm * m, dt, True, True, out)
     assert tuple(out[0, 1:6]) == ou_coefficients(dt, m / beta, kTm)
     assert out[1, 6] == overdamped_coefficients(dt, m / beta, kTm)
     assert np.all(out[2] == 0.0)                     # tracer: no resistance, no noise

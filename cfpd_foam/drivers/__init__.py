@@ -37,7 +37,9 @@ class RunSetup:
     scheme (N,) int8; coef (N, N_COEF) step coefficients; terms {name: (k,) packed
     parameters}, par their concatenation; patch_action / patch_en / patch_et (P,);
     wall_ptr / wall_idx wall lists for radius wall_reach [m], wall_bounds (B, 5);
-    gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep'.
+    gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep';
+    drag_factor (N,) the constant drag corrections (1 / Cc); schiller_naumann: the
+    per-step finite-Re drag correction.
     """
 
     dt: float
@@ -61,6 +63,8 @@ class RunSetup:
     gap: np.ndarray
     stats: np.ndarray
     driver: str = "fused"
+    drag_factor: np.ndarray | None = None
+    schiller_naumann: bool = False
     spec: KernelSpec = field(init=False)
 
     def __post_init__(self) -> None:
@@ -68,7 +72,8 @@ class RunSetup:
         if tracer.any() and not tracer.all():
             raise ValueError("a run moves either tracers (scheme tracer) or finite particles, "
                              "not both")
-        self.spec = spec_for(self.terms, bool(tracer.any()), self.rotation)
+        self.spec = spec_for(self.terms, bool(tracer.any()), self.rotation,
+                             self.schiller_naumann)
 
     def counters(self) -> dict[str, int]:
         """Totals of the engine counters, by name (``kernels.STAT_NAMES``)."""
@@ -95,7 +100,9 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               wall_idx: np.ndarray | None = None, wall_reach: float | None = None,
               wall_bounds: np.ndarray | None = None, faxen: bool = True,
               rotation: bool = True, brownian_torque: bool = True,
-              J: float = SOLID_SPHERE_J, driver: str = "fused") -> RunSetup:
+              J: float = SOLID_SPHERE_J, driver: str = "fused",
+              drag_factor: np.ndarray | None = None, schiller_naumann: bool = False
+              ) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -111,6 +118,9 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
             built for radius wall_reach [m] (built here if None, for the largest radius).
         faxen, rotation, brownian_torque: switches; J = I / (m a^2).
         driver: 'fused' (non-interacting particles) or 'lockstep'.
+        drag_factor: (N,) constant factor of each particle's translational resistance
+            (the constant ``drag`` parts, e.g. 1 / Cc of Cunningham); 1 if None.
+        schiller_naumann: correct the drag per step by f(Re_p) (Schiller-Naumann).
     """
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
@@ -135,15 +145,19 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
     terms = {} if terms is None else dict(terms)
     par = (np.concatenate(list(terms.values())) if terms else np.zeros(0)).astype(np.float64)
     coef = np.empty((n, N_COEF))
-    step_coefficients(scheme, particles.a, particles.m, particles.inertia, float(mu),
-                      float(kT), float(dt), bool(rotation), bool(brownian_torque), coef)
+    drag_factor = (np.ones(n) if drag_factor is None
+                   else np.ascontiguousarray(np.broadcast_to(drag_factor, (n,)), np.float64))
+    step_coefficients(scheme, particles.a, particles.m, particles.inertia, drag_factor,
+                      float(mu), float(kT), float(dt), bool(rotation), bool(brownian_torque),
+                      coef)
     return RunSetup(dt=float(dt), kT=float(kT), rho_f=float(rho_f), mu=float(mu), J=float(J),
                     faxen=bool(faxen), rotation=bool(rotation), scheme=scheme, coef=coef,
                     terms=terms, par=par, patch_action=patch_action, patch_en=patch_en,
                     patch_et=patch_et, wall_ptr=wall_ptr, wall_idx=wall_idx,
                     wall_reach=float(wall_reach), wall_bounds=wall_bounds,
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
-                    driver=driver)
+                    driver=driver, drag_factor=drag_factor,
+                    schiller_naumann=bool(schiller_naumann))
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,

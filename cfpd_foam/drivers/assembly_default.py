@@ -11,6 +11,7 @@ from cfpd_foam.physics.forces.gravity import gravity_buoyancy as _term0
 NEEDS_GRAD = False
 TRACER_RUN = False
 ROTATION = True
+DRAG_SN = False
 
 
 @nb.njit(cache=True, inline="always")

@@ -42,12 +42,14 @@ _KEEP = 32
 class KernelSpec:
     """The structure a kernel build depends on: the force terms (registry names, in
     order), the number of packed parameters of each, whether the run moves tracers (RK4)
-    rather than finite particles, and whether rotation is integrated."""
+    rather than finite particles, whether rotation is integrated, and whether the drag
+    is corrected per step (Schiller-Naumann, ``physics.resistance.schiller_naumann``)."""
 
     terms: tuple[str, ...]
     sizes: tuple[int, ...]
     tracer: bool = False
     rotation: bool = True
+    drag_sn: bool = False
 
     @property
     def needs_grad(self) -> bool:
@@ -66,7 +68,7 @@ def kernel_dir() -> Path:
 
 
 def assembly_source(spec: KernelSpec) -> str:
-    """Python source defining NEEDS_GRAD, TRACER_RUN, ROTATION, ``local_forces`` (the sum
+    """Python source defining NEEDS_GRAD, TRACER_RUN, ROTATION, DRAG_SN, ``local_forces`` (the sum
     of the kernels of the terms evaluated every step) and ``constant_forces`` (of the
     constant terms) for ``spec``; each kernel gets its part of ``par`` as a tuple."""
     reg = force_terms()
@@ -75,7 +77,8 @@ def assembly_source(spec: KernelSpec) -> str:
         fn = getattr(reg[name].kernel, "py_func", reg[name].kernel)
         lines.append(f"from {fn.__module__} import {fn.__name__} as _term{k}")
     lines += ["", f"NEEDS_GRAD = {spec.needs_grad}", f"TRACER_RUN = {spec.tracer}",
-              f"ROTATION = {spec.rotation and not spec.tracer}", ""]
+              f"ROTATION = {spec.rotation and not spec.tracer}",
+              f"DRAG_SN = {spec.drag_sn and not spec.tracer}", ""]
     offsets = np.concatenate([[0], np.cumsum(spec.sizes, dtype=int)]).astype(int)
     for fname, const in (("local_forces", False), ("constant_forces", True)):
         ks = [k for k, name in enumerate(spec.terms) if reg[name].constant == const]
@@ -178,12 +181,12 @@ def _prune(d: Path) -> None:
             pass
 
 
-def spec_for(terms: dict[str, object], tracer: bool = False, rotation: bool = True
-             ) -> KernelSpec:
+def spec_for(terms: dict[str, object], tracer: bool = False, rotation: bool = True,
+             drag_sn: bool = False) -> KernelSpec:
     """The KernelSpec of a run's packed terms {name: (P,) parameter array}, for tracers
-    or finite particles, with or without rotation."""
+    or finite particles, with or without rotation and the per-step drag correction."""
     return KernelSpec(tuple(terms), tuple(int(len(v)) for v in terms.values()), bool(tracer),
-                      bool(rotation) and not tracer)
+                      bool(rotation) and not tracer, bool(drag_sn) and not tracer)
 
 
 def term_class(name: str) -> type[ForceTerm]:

@@ -38,6 +38,7 @@ import numpy as np
 
 # ASSEMBLY BEGIN (drivers.build replaces this import by the run's assembly)
 from cfpd_foam.drivers.assembly_default import (
+    DRAG_SN,
     NEEDS_GRAD,
     ROTATION,
     TRACER_RUN,
@@ -76,6 +77,7 @@ from cfpd_foam.physics.boundaries import (
     face_crossing,
     wall_contact,
 )
+from cfpd_foam.physics.resistance.schiller_naumann import schiller_naumann_factor
 from cfpd_foam.physics.resistance.stokes import self_resistance
 
 # per-particle counters in ``stats``
@@ -89,7 +91,8 @@ STAT_NAMES = ("face_crossings", "wall_rebounds", "walk_retries", "rejected_steps
 # per-particle step coefficients (``step_coefficients``)
 C_MOB, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
 C_MOB_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11, 12, 13, 14, 15
-N_COEF = 16
+C_TAU, C_KTM = 16, 17   # tau_p [s] and kT/m [m^2/s^2]: the per-step drag correction (DRAG_SN)
+N_COEF = 18
 
 # phase-1 results per particle (lockstep): U (Faxen), Omega, F, T
 N_SAMPLE = 12
@@ -100,10 +103,13 @@ _ZERO9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @nb.njit(cache=True, parallel=True)
-def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torque, out):
+def step_coefficients(scheme, a, m, inertia, drag_factor, mu, kT, dt, rotation,
+                      brownian_torque, out):
     """Fill out (N, N_COEF) with each particle's mobility and update coefficients.
 
-    Mobilities 1 / beta, 1 / beta_r from ``physics.resistance.self_resistance``; translation:
+    Mobilities 1 / beta, 1 / beta_r from ``physics.resistance.self_resistance``, beta times
+    the particle's constant drag correction drag_factor (N,) (1 / Cc: ``physics.parts.
+    DragCorrection``; 1 without); translation:
     the exact-OU coefficients (e1, f1, s_rr, s_vr, s_vv) of ``integrators.ou`` for
     tau_p = m / beta and kT/m, or the overdamped amplitude s_od; the same for rotation
     with tau_r = I / beta_r and kT/I (rotational noise only with ``brownian_torque``).
@@ -118,9 +124,12 @@ def step_coefficients(scheme, a, m, inertia, mu, kT, dt, rotation, brownian_torq
         if sch == SCHEME_TRACER:
             continue
         beta, beta_r = self_resistance(mu, a[i])
+        beta *= drag_factor[i]
         out[i, C_MOB] = 1.0 / beta
         tau = m[i] / beta
         kTm = kT / m[i]
+        out[i, C_TAU] = tau
+        out[i, C_KTM] = kTm
         if sch == SCHEME_EXACT:
             (out[i, C_E1], out[i, C_F1], out[i, C_SRR], out[i, C_SVR],
              out[i, C_SVV]) = ou_coefficients(dt, tau, kTm)
@@ -159,7 +168,7 @@ def _row6(t, i):
 def _coef_row(coef, i):
     c = coef[i]
     return (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12],
-            c[13], c[14], c[15])
+            c[13], c[14], c[15], c[16], c[17])
 
 
 @nb.njit(cache=True, inline="always")
@@ -239,11 +248,25 @@ def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy,
         dx, dy, dz = vx * dt, vy * dt, vz * dt
     else:
         mob = cf[C_MOB]
+        e1, f1, s_rr, s_vr, s_vv, s_od = (cf[C_E1], cf[C_F1], cf[C_SRR], cf[C_SVR],
+                                          cf[C_SVV], cf[C_SOD])
+        if DRAG_SN:
+            # Schiller-Naumann: beta_eff = f(Re_p) beta at the slip of the step's start,
+            # the step's coefficients recomputed for it (physics.resistance.schiller_naumann)
+            sx, sy, sz = ux - vx, uy - vy, uz - vz
+            fd = schiller_naumann_factor(
+                R[0] * 2.0 * a * math.sqrt(sx * sx + sy * sy + sz * sz) / R[1])
+            if fd != 1.0:
+                mob = mob / fd
+                tau_eff = cf[C_TAU] / fd
+                if sch == SCHEME_OVERDAMPED:
+                    s_od = overdamped_coefficients(dt, tau_eff, cf[C_KTM])
+                else:
+                    e1, f1, s_rr, s_vr, s_vv = ou_coefficients(dt, tau_eff, cf[C_KTM])
         gx, gy, gz = ux + fx * mob, uy + fy * mob, uz + fz * mob  # drift velocity w
         dx, dy, dz, vx, vy, vz, st_rng = ou_step(
-            gx, gy, gz, vx, vy, vz, dt, cf[C_E1], cf[C_F1], cf[C_SRR],
-            cf[C_SVR], cf[C_SVV], cf[C_SOD], sch == SCHEME_OVERDAMPED,
-            cf[C_NOISE] != 0.0, st_rng)
+            gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_od,
+            sch == SCHEME_OVERDAMPED, cf[C_NOISE] != 0.0, st_rng)
         if ROTATION:
             mob_r = cf[C_MOB_R]
             thx, thy, thz, wx, wy, wz, st_rng = ou_step(

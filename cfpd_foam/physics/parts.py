@@ -116,3 +116,57 @@ def force_terms() -> dict[str, type[ForceTerm]]:
     from . import forces  # noqa: F401  (registers the bundled terms)
 
     return dict(ForceTerm.registry)
+
+
+class DragCorrection:
+    """Base of the corrections of the Stokes drag; subclasses register themselves.
+
+    The drag on a sphere is beta (U_f - v) with beta = 6 pi mu a f / Cc: the Stokes value
+    times corrections.  A correction is either a constant factor per particle
+    (``per_step = False``, e.g. Cunningham's slip correction 1/Cc, which depends on the
+    radius only: it enters the per-particle coefficient table of the exact update, so the
+    update stays exact for any dt / tau_p), or a factor that depends on the slip and is
+    re-evaluated at the start of every step (``per_step = True``, e.g. Schiller-Naumann's
+    f(Re_p)): the drag is linearised about the slip at the start of the step, beta_eff =
+    f beta, and the step's update coefficients are recomputed for beta_eff.
+
+    Class attributes of a subclass:
+        name:       registry name, the entry ``drag.<name>`` of trackProperties
+        help:       one line for the schema table
+        default_on: whether it is on when the dictionary does not say
+        models:     models it applies to
+        per_step:   see above
+        params:     tuple of Param
+    A constant correction implements ``factor``; a per-step one is compiled into the
+    stepping kernels (``drivers.build``, switch ``DRAG_SN``).
+    """
+
+    name: ClassVar[str]
+    help: ClassVar[str]
+    default_on: ClassVar[bool] = False
+    models: ClassVar[tuple[str, ...]] = ("inertial", "brownian")
+    per_step: ClassVar[bool] = False
+    params: ClassVar[tuple[Param, ...]] = ()
+
+    registry: ClassVar[dict[str, type[DragCorrection]]] = {}
+
+    def __init_subclass__(cls, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        if not isinstance(cls.__dict__.get("name"), str):
+            raise TypeError(f"{cls.__qualname__}: a DragCorrection needs a 'name'")
+        if cls.name in DragCorrection.registry:
+            raise TypeError(f"drag correction {cls.name!r} registered twice")
+        DragCorrection.registry[cls.name] = cls
+
+    @classmethod
+    def factor(cls, values: Mapping[str, Any], ctx: RunContext, a: np.ndarray) -> np.ndarray:
+        """(N,) factor multiplying the translational resistance 6 pi mu a of particles of
+        radius a (N,) [m], from the parsed parameter ``values`` (constant corrections)."""
+        return np.ones_like(np.asarray(a, dtype=np.float64))
+
+
+def drag_corrections() -> dict[str, type[DragCorrection]]:
+    """All registered drag corrections by name (importing the bundled ones first)."""
+    from . import resistance  # noqa: F401  (registers the bundled corrections)
+
+    return dict(DragCorrection.registry)

@@ -30,6 +30,10 @@
 #   latestTime                    print the latest time directory name
 #   meshStat key [log]            print e.g. "cells" or "points" from checkMesh
 #   calc expr                     floating-point arithmetic (awk)
+#   foamPython                    print the python to run the case utilities with
+#   writeParabolicInlet patch U_mean R "centre" "direction"
+#                                 Poiseuille profile on a circular patch, written to
+#                                 constant/polyMesh/<patch>Profile (0/U includes it)
 #------------------------------------------------------------------------------
 
 foamLog() { printf '[%s] %s\n' "$(date +%H:%M:%S)" "$*"; }
@@ -147,6 +151,8 @@ cleanFoamCase() {
     rm -f log.* ./*.msh
     # written into 0/ only if postProcess were run before the solver
     rm -f '0/grad(U)' '0/grad(U).gz'
+    # written by writeParabolicInlet (writeCellCentres at time 0)
+    rm -f 0/C 0/Cx 0/Cy 0/Cz 0/V
 }
 
 #------------------------------------------------------------------------------
@@ -320,6 +326,48 @@ checkResiduals() {
 checkPositiveNumber() {
     [[ $2 =~ ^[0-9]*\.?[0-9]+([eE][-+]?[0-9]+)?$ ]] && awk "BEGIN { exit !($2 > 0) }" \
         || foamDie "$1 must be a positive number, got '$2'"
+}
+
+#------------------------------------------------------------------------------
+# Inlet profiles
+#------------------------------------------------------------------------------
+
+# foamPython: $PYTHON if set, else the repository's .venv, else python3; it
+# must import numpy and foamlib (the cfpd_foam environment has both)
+foamPython() {
+    local py=${PYTHON:-}
+    local here
+    here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+    if [ -z "$py" ]; then
+        if [ -x "$here/../../.venv/bin/python" ]; then
+            py="$here/../../.venv/bin/python"
+        else
+            py=python3
+        fi
+    fi
+    "$py" -c 'import numpy, foamlib' >/dev/null 2>&1 \
+        || foamDie "$py cannot import numpy and foamlib (needed for the inlet profile):" \
+                   "set PYTHON to the cfpd_foam virtual environment's python"
+    printf '%s' "$py"
+}
+
+# writeParabolicInlet patch U_mean R "cx cy cz" "nx ny nz"
+#   Face centres of the patch from writeCellCentres (at time 0, removed after),
+#   then bin/parabolic_inlet.py writes constant/polyMesh/<patch>Profile with
+#   value nonuniform List<vector> u = 2 U_mean (1 - r^2/R^2) n.
+writeParabolicInlet() {
+    local patch=$1 umean=$2 radius=$3 centre=$4 dir=$5 py here
+    here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+    py=$(foamPython) || exit 1
+    runApp -s cellCentres postProcess -func writeCellCentres -time 0
+    [ -f 0/C ] || foamDie "writeCellCentres wrote no $PWD/0/C"
+    # shellcheck disable=SC2086
+    "$py" "$here/parabolic_inlet.py" --C 0/C --patch "$patch" --mean "$umean" \
+        --radius "$radius" --centre $centre --direction $dir \
+        --out "constant/polyMesh/${patch}Profile" > "log.parabolicInlet.$patch" 2>&1 \
+        || { cat "log.parabolicInlet.$patch" >&2; foamDie "parabolic_inlet.py failed (log.parabolicInlet.$patch)"; }
+    rm -f 0/C 0/Cx 0/Cy 0/Cz 0/V
+    foamLog "    $(cat "log.parabolicInlet.$patch")"
 }
 
 #------------------------------------------------------------------------------

@@ -1,0 +1,152 @@
+"""Inertial deposition in the 90-degree bend (``foam_cases/bend``) against the Stokes number.
+
+Stokes number (Pui, Romay-Novas & Liu 1987; the same as Cheng & Wang 1981)::
+
+    Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a,     tau_p = rho_p d^2 Cc / (18 mu)
+
+U the mean speed, D = 2 a the tube diameter.  (Some later papers use tau_p U / D, half
+this value: their curves are shifted by a factor 2 in Stk.)  The deposition efficiency
+eta is the fraction of the injected particles (flux-weighted over the inlet) that deposit
+on the bend's wall (patch ``bend``); deposits on the straight legs are counted apart.
+
+Correlations with this Stk, bend angle phi [rad] (phi = pi/2 here):
+
+* Pui et al. (1987), laminar (their fit to the Re = 1000 data, which agreed with the
+  laminar theory of Cheng & Wang 1981), curvature ratio R0 = 5.7::
+
+      eta = 1 - [1 + (Stk/0.171)^(0.452 Stk/0.171 + 2.242)]^(-2 phi / pi)
+
+* Pui et al. (1987), turbulent (Re = 6000 and 10000), for reference::
+
+      eta = 1 - 10^(-0.963 Stk)
+
+References:
+    D. Y. H. Pui, F. Romay-Novas, B. Y. H. Liu, Experimental study of particle deposition
+        in bends of circular cross section, Aerosol Sci. Technol. 7 (1987) 301-315.
+    Y. S. Cheng, C. S. Wang, Motion of particles in bends of circular pipes, Atmos.
+        Environ. 15 (1981) 301-306.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..config import load_config
+from ..flow import sample
+from ..foam import LoadedCase
+from ..patches import patch_fluxes
+from ..physics.resistance.cunningham import MEAN_FREE_PATH_AIR, cunningham_factor
+from ..simulate import prepare, run
+
+BEND_PATCH = "bend"
+
+
+def pui_laminar(stk: np.ndarray, phi: float = math.pi / 2) -> np.ndarray:
+    """Pui et al. (1987) laminar deposition efficiency at Stk = tau_p U / a (module doc)."""
+    x = np.asarray(stk, dtype=np.float64) / 0.171
+    return 1.0 - (1.0 + x ** (0.452 * x + 2.242)) ** (-2.0 * phi / math.pi)
+
+
+def pui_turbulent(stk: np.ndarray) -> np.ndarray:
+    """Pui et al. (1987) turbulent fit 1 - 10^(-0.963 Stk), Stk = tau_p U / a."""
+    return 1.0 - 10.0 ** (-0.963 * np.asarray(stk, dtype=np.float64))
+
+
+def diameter_for_stokes(stk: float, u_mean: float, tube_d: float, rho_p: float, mu: float,
+                        mean_free_path: float | None = MEAN_FREE_PATH_AIR) -> float:
+    """Particle diameter [m] with Stk = rho_p d^2 Cc U / (9 mu D); Cc of Davies (1945) with
+    the given mean free path [m] (None: Cc = 1)."""
+    target = 9.0 * mu * tube_d * stk / (rho_p * u_mean)
+
+    def f(d):
+        cc = 1.0 if mean_free_path is None else float(cunningham_factor(d, mean_free_path))
+        return d * d * cc - target
+
+    d0 = math.sqrt(target)
+    return brentq(f, 1e-3 * d0, 2.0 * d0, xtol=1e-16, rtol=1e-13)
+
+
+@dataclass(frozen=True)
+class BendGeometry:
+    """Mean speed U [m/s], tube diameter D [m] from the inlet patch (flux / area)."""
+
+    u_mean: float
+    tube_d: float
+    inlet_area: float
+
+
+def bend_geometry(lc: LoadedCase) -> BendGeometry:
+    """Mean inflow speed and the diameter of the (circular) inlet of a loaded bend case."""
+    mesh = lc.mesh
+    k = mesh.patch_names.index("inlet")
+    faces = np.flatnonzero(mesh.bface_patch == k)
+    tri = mesh.bface_xyz[faces].reshape(-1, 3, 3)
+    area = float(np.sum(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0],
+                                                      tri[:, 2] - tri[:, 0]), axis=1)))
+    q = -float(patch_fluxes(mesh, lc.U_vert)[k])
+    return BendGeometry(q / area, 2.0 * math.sqrt(area / math.pi), area)
+
+
+def deposition_run(case: Path, lc: LoadedCase, stk: float, n: int, *, seed: int = 1,
+                   rho_p: float = 1000.0, dt: float = 1e-5, end: float = 0.03,
+                   schiller_naumann: bool = True, cunningham: bool = True) -> dict:
+    """One run of n particles at Stokes number stk: the fates, eta and the largest
+    particle Reynolds number met.
+
+    Re_p = rho_f d |U - v| / mu is sampled for the active particles every 10 steps; its
+    maximum and 99th percentile over the run say whether the run needed the
+    Schiller-Naumann correction (Re_p > 1).  Returns a dict (SI units).
+    """
+    cfg0 = load_config(case, {})
+    geo = bend_geometry(lc)
+    mfp = MEAN_FREE_PATH_AIR if cunningham else None
+    d = diameter_for_stokes(stk, geo.u_mean, geo.tube_d, rho_p, cfg0.fluid.mu, mfp)
+    over = {"model": "inertial", "nParticles": str(n), "seed": str(seed), "deltaT": repr(dt),
+            "endTime": repr(end), "writeInterval": repr(10 * dt),
+            "particle.diameter": repr(d), "particle.density": repr(rho_p),
+            "injection.type": "patch", "injection.patch": "inlet",
+            "injection.velocity": "fluid",
+            "drag.schillerNaumann.enabled": "true" if schiller_naumann else "false",
+            "drag.cunningham.enabled": "true" if cunningham else "false"}
+    cfg = load_config(case, over)
+    job = prepare(cfg, lc)
+    rho_f, mu = cfg.fluid.rho, cfg.fluid.mu
+    re_all: list[np.ndarray] = []
+
+    def on_output(k, t, p):
+        act = p.fate == 0
+        if act.any():
+            U, _ = sample(lc.mesh, job.flow, p.cell[act], p.r[act])
+            slip = np.linalg.norm(p.v[act] - U, axis=1)
+            re_all.append(rho_f * 2.0 * p.a[act] * slip / mu)
+
+    run(job, on_output=on_output)
+    p = job.particles
+    names = lc.mesh.patch_names
+    counts = {"injected": int(p.n), "active": int(np.sum(p.fate == 0))}
+    for fate, label in ((1, "deposited"), (2, "escaped")):
+        for k, name in enumerate(names):
+            c = int(np.sum((p.fate == fate) & (p.patch == k)))
+            if c:
+                counts[f"{label}_{name}"] = c
+    re = np.concatenate(re_all) if re_all else np.zeros(1)
+    k_bend = names.index(BEND_PATCH)
+    n_bend = int(np.sum((p.fate == 1) & (p.patch == k_bend)))
+    eta = n_bend / p.n
+    cc = float(cunningham_factor(d)) if cunningham else 1.0
+    return {
+        "Stk": stk, "diameter_m": d, "Cc": cc, "tau_p_s": rho_p * d * d * cc / (18 * mu),
+        "eta_bend": eta, "eta_std": math.sqrt(max(eta * (1 - eta), 1.0 / p.n) / p.n),
+        "eta_pui_laminar": float(pui_laminar(stk)),
+        "eta_pui_turbulent": float(pui_turbulent(stk)),
+        "Re_p_max": float(re.max()), "Re_p_p99": float(np.percentile(re, 99)),
+        "needs_schiller_naumann": bool(re.max() > 1.0),
+        "schiller_naumann": schiller_naumann, "cunningham": cunningham,
+        "U_mean_m_s": geo.u_mean, "D_m": geo.tube_d, "dt_s": dt, "counts": counts,
+        "rejected_steps": int(job.setup.counters()["rejected_steps"]),
+    }

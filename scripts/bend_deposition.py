@@ -1,0 +1,125 @@
+"""Deposition efficiency in the 90-degree bend against the Stokes number, beside Pui et al.
+
+    .venv/bin/python scripts/bend_deposition.py [--case foam_cases/bend] [--n 2000]
+        [--stk 0.05 0.1 ... 1.5] [--dt 1e-5] [--stokes-drag] [--out bench_out/bend]
+
+Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a (Pui, Romay-Novas & Liu 1987; see
+``cfpd_foam.validation.bend``).  For each Stk the particle diameter is chosen (density
+1000 kg/m^3, Cunningham slip of air), n particles are injected flux-weighted on the inlet
+and tracked with the Schiller-Naumann drag; eta = deposited on the bend wall / injected.
+With --stokes-drag each Stk is run again with Stokes drag (Schiller-Naumann off) to show
+what the correction changes.  Writes <out>.csv, <out>.json and <out>.png (matplotlib) and
+prints the table, with the largest particle Reynolds number of each run (the runs with
+Re_p > 1 are the ones that needed the correction).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cfpd_foam.foam import load_case
+from cfpd_foam.validation.bend import deposition_run, pui_laminar, pui_turbulent
+
+STK_DEFAULT = [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5]
+COLUMNS = ["Stk", "diameter_m", "Cc", "eta_bend", "eta_std", "eta_stokes_drag",
+           "eta_pui_laminar", "eta_pui_turbulent", "Re_p_max", "Re_p_p99",
+           "needs_schiller_naumann", "deposited_legs", "escaped", "active", "wall_s"]
+
+
+def plot(rows: list[dict], path: Path, title: str) -> None:
+    """eta against Stk (log axis) with the correlations; writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = np.geomspace(0.03, 2.0, 200)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(s, pui_laminar(s), "k-", label="Pui et al. 1987, laminar fit (Re = 1000)")
+    ax.plot(s, pui_turbulent(s), "k--", label="Pui et al. 1987, turbulent fit")
+    stk = np.array([r["Stk"] for r in rows])
+    eta = np.array([r["eta_bend"] for r in rows])
+    err = np.array([2 * r["eta_std"] for r in rows])
+    ax.errorbar(stk, eta, yerr=err, fmt="o", color="C0", capsize=3,
+                label="cfpd_foam, Schiller-Naumann drag (2 s.e.)")
+    if all(r.get("eta_stokes_drag") is not None for r in rows):
+        ax.plot(stk, [r["eta_stokes_drag"] for r in rows], "s", mfc="none", color="C1",
+                label="cfpd_foam, Stokes drag")
+    ax.set_xscale("log")
+    ax.set_xlabel(r"Stk = $\rho_p d_p^2 C_c U / (9 \mu D)$")
+    ax.set_ylabel("deposition efficiency in the bend")
+    ax.set_ylim(0, 1.02)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--case", type=Path, default=Path("foam_cases/bend"))
+    ap.add_argument("--n", type=int, default=2000, help="particles per Stokes number")
+    ap.add_argument("--stk", type=float, nargs="+", default=STK_DEFAULT)
+    ap.add_argument("--dt", type=float, default=1e-5, help="particle time step [s]")
+    ap.add_argument("--end", type=float, default=0.03, help="end time [s]")
+    ap.add_argument("--stokes-drag", action="store_true",
+                    help="also run each Stk with Stokes drag (Schiller-Naumann off)")
+    ap.add_argument("--out", type=Path, default=Path("bench_out/bend"),
+                    help="output path without suffix (.csv, .json, .png)")
+    a = ap.parse_args(argv)
+    lc = load_case(a.case)
+    rows = []
+    for stk in a.stk:
+        t0 = time.perf_counter()
+        r = deposition_run(a.case, lc, stk, a.n, dt=a.dt, end=a.end)
+        r["wall_s"] = time.perf_counter() - t0
+        c = r["counts"]
+        r["deposited_legs"] = c.get("deposited_walls", 0) / c["injected"]
+        r["escaped"] = sum(v for k, v in c.items() if k.startswith("escaped")) / c["injected"]
+        r["active"] = c["active"] / c["injected"]
+        r["eta_stokes_drag"] = None
+        if a.stokes_drag:
+            r["eta_stokes_drag"] = deposition_run(a.case, lc, stk, a.n, dt=a.dt, end=a.end,
+                                                  schiller_naumann=False)["eta_bend"]
+        rows.append(r)
+        print(f"Stk {stk:5.3g}: d = {r['diameter_m'] * 1e6:6.3f} um, eta = "
+              f"{r['eta_bend']:.4f} +- {r['eta_std']:.4f} (Pui laminar "
+              f"{r['eta_pui_laminar']:.4f}), Re_p max {r['Re_p_max']:.3g}, "
+              f"{r['wall_s']:.1f} s", flush=True)
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    with open(a.out.with_suffix(".csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow([r.get(k) for k in COLUMNS])
+    meta = {"case": str(a.case), "n_per_stk": a.n, "dt_s": a.dt, "end_s": a.end,
+            "stokes_definition": "Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a",
+            "U_mean_m_s": rows[0]["U_mean_m_s"], "D_m": rows[0]["D_m"], "rows": rows}
+    a.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    re = rows[0]["U_mean_m_s"] * rows[0]["D_m"] / 1.516e-5
+    title = f"90-degree bend, R0 = 5.7, Re = {re:.0f}, {a.n} particles per point ({a.case})"
+    plot(rows, a.out.with_suffix(".png"), title)
+    hdr = (f"{'Stk':>6} {'d [um]':>7} {'eta':>7} {'+-':>6} {'Stokes':>7} {'Pui lam':>7} "
+           f"{'Pui turb':>8} {'Re_p max':>8} {'SN needed':>9}")
+    print(hdr)
+    for r in rows:
+        es = "-" if r["eta_stokes_drag"] is None else f"{r['eta_stokes_drag']:.4f}"
+        print(f"{r['Stk']:6.3g} {r['diameter_m'] * 1e6:7.3f} {r['eta_bend']:7.4f} "
+              f"{r['eta_std']:6.4f} {es:>7} {r['eta_pui_laminar']:7.4f} "
+              f"{r['eta_pui_turbulent']:8.4f} {r['Re_p_max']:8.3g} "
+              f"{'yes' if r['needs_schiller_naumann'] else 'no':>9}")
+    print(f"wrote {a.out.with_suffix('.csv')}, .json, .png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
