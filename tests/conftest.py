@@ -67,3 +67,14 @@ def channel_loaded(channel_case):
     from cfpd_foam.foam import load_case
 
     return load_case(channel_case)
+
+
+@pytest.fixture(scope="session")
+def bend_ci_case(tmp_path_factory) -> Path:
+    """A copy of foam_cases/bend solved at its CI setting (``./Allrun -res ci``, h = a/4,
+    ~21k tets) in a temporary folder: the bundled case's own solution is left alone."""
+    root = tmp_path_factory.mktemp("bend_ci") / "foam_cases"
+    shutil.copytree(CASES / "bin", root / "bin")
+    shutil.copytree(CASES / "bend", root / "bend", ignore=shutil.ignore_patterns(
+        ".cfpd_cache", "postProcessing", "[1-9]*", "0.[0-9]*", "log.*", "*.msh", "polyMesh"))
+    return solve(root / "bend", "-res", "ci")

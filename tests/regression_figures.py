@@ -24,9 +24,10 @@ def interpolation_error(case: Path, lc) -> float:
     rng = np.random.default_rng(1)
     n = 20000
     flow = lc.flow(1000.0, 1e-3)
-    if case.name == "pipe":
-        R, U = 0.5e-3, 1e-3
-        x = rng.uniform(2e-3, 9e-3, n)
+    if case.name in ("pipe", "bend"):
+        # the bend: its inlet leg (x < 3 mm, 1 mm before the bend), fully developed inlet
+        R, U = (0.5e-3, 1e-3) if case.name == "pipe" else (1e-3, 7.58)
+        x = rng.uniform(2e-3, 9e-3, n) if case.name == "pipe" else rng.uniform(0, 3e-3, n)
         rr = R * np.sqrt(rng.random(n))
         th = rng.uniform(0, 2 * np.pi, n)
         p = np.column_stack([x, rr * np.cos(th), rr * np.sin(th)])

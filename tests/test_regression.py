@@ -28,9 +28,10 @@ def _count_tol(count: int, n: int) -> float:
     return 4 * math.sqrt(n * p * (1 - p)) + 2
 
 
-@pytest.mark.parametrize("name", ["pipe", "channel"])
+@pytest.mark.parametrize("name", ["pipe", "channel", "bend"])
 def test_default_run_matches_stored_figures(name, request):
-    case = request.getfixturevalue(f"{name}_case")
+    # the bend at its CI setting (-res ci, in a temporary copy; conftest.bend_ci_case)
+    case = request.getfixturevalue("bend_ci_case" if name == "bend" else f"{name}_case")
     ref = json.loads((ROOT / "tests" / "regression" / f"{name}.json").read_text())
     got = figures(case)
     print(json.dumps(got, indent=1))

@@ -1,0 +1,61 @@
+"""End to end on the 90-degree bend (foam_cases/bend at its CI setting, -res ci).
+
+Mesh and flow: the Allrun's own checks (checkMesh OK, residualControl met) plus the
+patches and the developed inlet.  Deposition (``cfpd_foam.validation.bend``, the code of
+scripts/bend_deposition.py): 400 particles at each of Stk = 0.1, 0.5, 1.5 (tau_p U / a),
+Schiller-Naumann and Cunningham on.  Every particle ends with a fate and the counts add
+up; no step is rejected; eta lies in [0, 1] and rises with Stk, by far more than its
+binomial standard error (<= 0.025 at N = 400).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cfpd_foam.foam import load_case
+from cfpd_foam.validation.bend import bend_geometry, deposition_run, diameter_for_stokes
+
+pytestmark = pytest.mark.slow
+
+
+def test_bend_case_mesh_and_flow(bend_ci_case):
+    summary = dict(line.split("=", 1) for line in
+                   (bend_ci_case / "log.summary").read_text().splitlines() if "=" in line)
+    assert summary["inlet"] == "parabolic" and summary["res"] == "ci"
+    assert float(summary["Re_D"]) == pytest.approx(1000, rel=1e-3)
+    lc = load_case(bend_ci_case)
+    assert set(lc.mesh.patch_names) == {"inlet", "outlet", "walls", "bend"}
+    g = bend_geometry(lc)
+    # flux-mean inlet speed: 2 U (1 - r^2/R^2) at face centres of a faceted disc, within 5 %
+    assert g.u_mean == pytest.approx(7.58, rel=0.05)
+    assert g.tube_d == pytest.approx(2e-3, rel=0.01)
+
+
+def test_stokes_number_definition():
+    """Stk = rho_p d^2 Cc U / (9 mu D): d for Stk = 0.5 in the bend's air flow."""
+    mu, U, D, rho = 1.825e-5, 7.58, 2e-3, 1000.0
+    d = diameter_for_stokes(0.5, U, D, rho, mu)
+    kn = 2 * 0.0665e-6 / d
+    cc = 1 + kn * (1.257 + 0.4 * math.exp(-1.1 / kn))
+    assert rho * d * d * cc * U / (9 * mu * D) == pytest.approx(0.5, rel=1e-10)
+    assert diameter_for_stokes(0.5, U, D, rho, mu, None) == pytest.approx(
+        math.sqrt(0.5 * 9 * mu * D / (rho * U)), rel=1e-12)
+
+
+def test_deposition_rises_with_stokes_number(bend_ci_case):
+    lc = load_case(bend_ci_case)
+    etas = []
+    for stk in (0.1, 0.5, 1.5):
+        r = deposition_run(bend_ci_case, lc, stk, 400, seed=3)
+        c = r["counts"]
+        print(stk, r["eta_bend"], r["Re_p_max"], c)
+        fated = sum(v for k, v in c.items() if k.startswith(("deposited_", "escaped_")))
+        assert c["active"] == 0
+        assert fated + c["active"] == c["injected"] == 400
+        assert r["rejected_steps"] == 0
+        assert 0.0 <= r["eta_bend"] <= 1.0
+        etas.append(r["eta_bend"])
+    assert np.all(np.diff(etas) > 5 * 0.025)
