@@ -1,7 +1,7 @@
 """Deposition efficiency in the 90-degree bend against the Stokes number, beside Pui et al.
 
     .venv/bin/python scripts/bend_deposition.py [--case foam_cases/bend] [--n 2000]
-        [--stk 0.05 0.1 ... 1.5] [--dt 1e-5] [--stokes-drag] [--out bench_out/bend]
+        [--stk 0.05 0.1 ... 1.5] [--dt 3e-6] [--stokes-drag] [--out bench_out/bend]
 
 Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a (Pui, Romay-Novas & Liu 1987; see
 ``cfpd_foam.validation.bend``).  For each Stk the particle diameter is chosen (density
@@ -69,7 +69,9 @@ def main(argv=None) -> int:
     ap.add_argument("--case", type=Path, default=Path("foam_cases/bend"))
     ap.add_argument("--n", type=int, default=2000, help="particles per Stokes number")
     ap.add_argument("--stk", type=float, nargs="+", default=STK_DEFAULT)
-    ap.add_argument("--dt", type=float, default=1e-5, help="particle time step [s]")
+    ap.add_argument("--dt", type=float, default=3e-6,
+                    help="particle time step [s] (eta at Stk 0.1: 0.307, 0.278, 0.272 at "
+                    "dt = 1e-5, 3e-6, 1e-6 on the coarse mesh)")
     ap.add_argument("--end", type=float, default=0.03, help="end time [s]")
     ap.add_argument("--stokes-drag", action="store_true",
                     help="also run each Stk with Stokes drag (Schiller-Naumann off)")

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -30,8 +32,10 @@ def solve(case: Path, *args: str) -> Path:
     """Run the case's Allrun (with args) and fail the test with its log if it fails."""
     if shutil.which("gmsh") is None or not Path("/usr/share/openfoam/etc/bashrc").exists():
         pytest.fail("gmsh and Debian's openfoam are needed: run .ci/run (it installs them)")
+    # the inlet-profile step of the Allrun scripts runs python with numpy and foamlib: this one
+    env = {**os.environ, "PYTHON": os.environ.get("PYTHON", sys.executable)}
     res = subprocess.run(["bash", str(case / "Allrun"), *args], cwd=case, capture_output=True,
-                         text=True)
+                         text=True, env=env)
     if res.returncode != 0:
         pytest.fail(f"{case}/Allrun failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
     return case
