@@ -31,7 +31,7 @@ def test_bend_case_mesh_and_flow(bend_ci_case):
     g = bend_geometry(lc)
     # mean speed of the vertex field through the inlet (the tracker's flux): below the
     # imposed 7.58 m/s because the parabola is interpolated linearly between the face-centre
-    # values and the zero wall vertices; measured -5.1 % at -res ci (a/4), -3.6 % coarse (a/5)
+    # values and the zero wall vertices; measured -5.1 % at -res ci (a/4), -3.3 % coarse (a/5)
     assert 0.90 * 7.58 < g.u_mean < 7.58
     assert g.tube_d == pytest.approx(2e-3, rel=0.01)
 

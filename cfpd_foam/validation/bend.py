@@ -6,7 +6,7 @@ Stokes number (Pui, Romay-Novas & Liu 1987; the same as Cheng & Wang 1981)::
 
 U the mean speed, D = 2 a the tube diameter; both from the tracker's own field (the flux of
 the vertex U through the inlet over the inlet's area, and D from that area: on the coarse
-mesh U = 7.31 m/s, 3.6 % below the imposed 7.58 m/s, since the vertex field interpolates
+mesh U = 7.33 m/s, 3.3 % below the imposed 7.58 m/s, since the vertex field interpolates
 the parabola linearly between the face-centre values and the zero wall vertices).
 (Some later papers use tau_p U / D, half this value: their curves are shifted by a factor
 2 in Stk.)  The deposition efficiency
