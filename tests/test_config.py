@@ -437,3 +437,24 @@ def test_force_terms_come_from_the_registry(case):
     assert load_config(case, {"model": "tracer"}).forces == ()
     msg = error(case, overrides={"driver": "parallel"})
     assert "'driver'" in msg and "lockstep" in msg
+
+
+def test_drag_parts_in_the_schema_and_the_dictionary(case):
+    """The registered drag corrections: entries, the example, parsing and the errors."""
+    keys = [e.key for e in C.SCHEMA]
+    for k in ("drag.cunningham.enabled", "drag.cunningham.meanFreePath",
+              "drag.cunningham.A1", "drag.schillerNaumann.enabled"):
+        assert k in keys
+    ex = C.EXAMPLE_TRACK_PROPERTIES
+    assert "schillerNaumann" in ex and "meanFreePath 6.65e-8;" in ex
+    track(case, "drag { cunningham { enabled true; meanFreePath 6.8e-8; } "
+                "schillerNaumann { enabled yes; } }\n")
+    cfg = C.load_config(case)
+    assert cfg.drag == (("cunningham", {"meanFreePath": 6.8e-8, "A1": 1.257, "A2": 0.4,
+                                        "A3": 1.1}), ("schillerNaumann", {}))
+    assert C.load_config(case, {"drag.schillerNaumann.enabled": "false"}).drag[1:] == ()
+    msg = error(case, overrides={"drag.cunningham.A3": "0"})
+    assert "drag.cunningham.A3" in msg and "positive number" in msg
+    msg = error(case, overrides={"model": "tracer"})
+    assert "drag.cunningham.enabled" in msg and "not tracer" in msg
+    assert "drag.stokes" in error(case, overrides={"drag.stokes.enabled": "true"})
