@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -30,8 +32,10 @@ def solve(case: Path, *args: str) -> Path:
     """Run the case's Allrun (with args) and fail the test with its log if it fails."""
     if shutil.which("gmsh") is None or not Path("/usr/share/openfoam/etc/bashrc").exists():
         pytest.fail("gmsh and Debian's openfoam are needed: run .ci/run (it installs them)")
+    # the inlet-profile step of the Allrun scripts runs python with numpy and foamlib: this one
+    env = {**os.environ, "PYTHON": os.environ.get("PYTHON", sys.executable)}
     res = subprocess.run(["bash", str(case / "Allrun"), *args], cwd=case, capture_output=True,
-                         text=True)
+                         text=True, env=env)
     if res.returncode != 0:
         pytest.fail(f"{case}/Allrun failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
     return case
@@ -67,3 +71,14 @@ def channel_loaded(channel_case):
     from cfpd_foam.foam import load_case
 
     return load_case(channel_case)
+
+
+@pytest.fixture(scope="session")
+def bend_ci_case(tmp_path_factory) -> Path:
+    """A copy of foam_cases/bend solved at its CI setting (``./Allrun -res ci``, h = a/4,
+    ~21k tets) in a temporary folder: the bundled case's own solution is left alone."""
+    root = tmp_path_factory.mktemp("bend_ci") / "foam_cases"
+    shutil.copytree(CASES / "bin", root / "bin")
+    shutil.copytree(CASES / "bend", root / "bend", ignore=shutil.ignore_patterns(
+        ".cfpd_cache", "postProcessing", "[1-9]*", "0.[0-9]*", "log.*", "*.msh", "polyMesh"))
+    return solve(root / "bend", "-res", "ci")
