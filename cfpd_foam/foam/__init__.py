@@ -27,8 +27,14 @@ from ..mesh import (
 )
 from .case import FoamCase, FoamCaseError, read_case, select_time
 from .derived_cache import cache_key, cached_arrays
+from .polytets import DecompositionError, decompose_polymesh, face_centres_areas
 from .tets import tets_from_polymesh
-from .vertex_values import DIRICHLET_BCS, vertex_gradients, vertex_values
+from .vertex_values import (
+    DIRICHLET_BCS,
+    vertex_gradients,
+    vertex_values,
+    vertex_values_polyhedral,
+)
 
 __all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values"]
 
@@ -115,11 +121,6 @@ def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
     for patch in fc.patches:
         sl = slice(patch.start - n_int, patch.start - n_int + patch.size)
         bc = fd.patch_bc[patch.name]
-        if bc == "empty":
-            raise FoamCaseError(
-                f"{fc.path}/{fc.time}/{field}: patch '{patch.name}' is 'empty' (a 2-D case). "
-                "cfpd_foam tracks particles in 3-D meshes only."
-            )
         if patch.type == "wall":
             priority[sl] = 2
         val = fd.patch_values.get(patch.name)
@@ -149,25 +150,104 @@ def _field_files(case_dir: Path, time: str) -> list[Path]:
     return out
 
 
-def tetmesh_from_case(fc: FoamCase) -> TetMesh:
-    """Build the TetMesh of a read FoamCase."""
+def tetmesh_from_case(fc: FoamCase) -> tuple[TetMesh, dict[str, np.ndarray]]:
+    """Build the TetMesh of a read FoamCase.
+
+    A purely tetrahedral polyMesh gives its own tets; any other is decomposed
+    (``foam.polytets``: cell centres become vertices).
+
+    Returns:
+        (mesh, poly): poly is empty for a tet polyMesh, else the decomposition's maps:
+        ``bface_face`` (Bt,) polyMesh boundary face of each boundary triangle,
+        ``centre_faces`` (Fc,) faces split from their centre, ``n_poly_points`` ().
+    """
     starts = np.array([p.start for p in fc.patches], dtype=np.int64)
     sizes = np.array([p.size for p in fc.patches], dtype=np.int64)
     n_int = fc.neighbour.size
-    if sizes.sum() != fc.faces.shape[0] - n_int:
+    n_faces = fc.face_offsets.size - 1
+    if sizes.sum() != n_faces - n_int:
         raise FoamCaseError(
             f"{fc.path}/constant/polyMesh/boundary: the patches hold {int(sizes.sum())} faces "
-            f"but the mesh has {fc.faces.shape[0] - n_int} boundary faces."
+            f"but the mesh has {n_faces - n_int} boundary faces."
         )
-    topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
-                              starts, sizes)
-    mesh = build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
-                         topo.bface_tet, [p.name for p in fc.patches],
-                         [p.type for p in fc.patches])
-    return renumber_for_locality(mesh)
+    names, types = [p.name for p in fc.patches], [p.type for p in fc.patches]
+    if fc.is_tet:
+        topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
+                                  starts, sizes)
+        mesh = build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces,
+                             topo.bface_patch, topo.bface_tet, names, types)
+        return renumber_for_locality(mesh), {}
+    try:
+        pt = decompose_polymesh(fc.points, fc.face_offsets, fc.face_points, fc.owner,
+                                fc.neighbour, fc.n_cells, starts, sizes)
+    except DecompositionError as exc:
+        raise FoamCaseError(
+            f"{fc.path}/constant/polyMesh: {exc}. Run checkMesh on the case and improve "
+            "those cells (or remesh).") from None
+    topo = pt.topo
+    mesh = build_tetmesh(pt.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
+                         topo.bface_tet, names, types, tet_cell=pt.tet_cell)
+    log.info("decomposed %s into %d tets (%d faces split from their centre)",
+             fc.cell_kinds, mesh.n_tets, pt.centre_faces.size)
+    poly = {"bface_face": pt.bface_face, "centre_faces": pt.centre_faces,
+            "n_poly_points": np.array(pt.n_poly_points)}
+    return renumber_for_locality(mesh), poly
 
 
-def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
+def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """``vertex_fields`` on a decomposed polyMesh: the polyMesh points by the same fits
+    over the polyhedral cells and polygon faces, the cell-centre vertices the cell values,
+    the split-face centres their face's value (Dirichlet) or the mean of its points."""
+    n0 = int(poly["n_poly_points"])
+    nc = fc.n_cells
+    n_int = fc.neighbour.size
+    off, flat = fc.face_offsets, fc.face_points
+    sizes = np.diff(off)
+    face_of = np.repeat(np.arange(sizes.size), sizes)
+    # (cell, point) pairs, each once
+    cell_of = np.concatenate([fc.owner[face_of], fc.neighbour[face_of[: off[n_int]]]])
+    pt_of = np.concatenate([flat, flat[: off[n_int]]])
+    key = np.unique(cell_of * n0 + pt_of)
+    pair_cell, pair_pt = key // n0, key % n0
+    centres = mesh.points[n0: n0 + nc]
+    bstart = off[n_int]
+    bpt = flat[bstart:]
+    bof = face_of[bstart:] - n_int
+    fctr, _ = face_centres_areas(fc.points, off, flat)
+    bctr = fctr[n_int:]
+    bcell = fc.owner[n_int:]
+    bpatch = np.empty(bcell.size, dtype=np.int32)
+    gcells = fc.gradU.cells.reshape(-1, 9)
+    gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", bpatch, bcell)
+    G_foam = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, gcells, bpt, bof,
+                                      bctr, gvals, gdir, gpri)
+    uvals, udir, upri = boundary_face_values(fc, "U", bpatch, bcell)
+    U0 = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, fc.U.cells, bpt, bof,
+                                  bctr, uvals, udir, upri, cell_grad=gcells.reshape(-1, 3, 3),
+                                  bface_grad=gvals.reshape(-1, 3, 3),
+                                  vert_grad=G_foam.reshape(-1, 3, 3))
+    split = poly["centre_faces"]
+    Us = np.zeros((split.size, 3))
+    if split.size:
+        s_of = np.repeat(np.arange(split.size), sizes[split])
+        s_pts = np.concatenate([flat[off[f]: off[f + 1]] for f in split])
+        for j in range(3):
+            Us[:, j] = np.bincount(s_of, weights=U0[s_pts, j], minlength=split.size)
+        Us /= sizes[split, None]
+        bnd = split >= n_int
+        b = split[bnd] - n_int
+        imposed = udir[b]
+        Us[np.flatnonzero(bnd)[imposed]] = uvals[b[imposed]]
+    U = np.concatenate([U0, fc.U.cells, Us])
+    tri_face = poly["bface_face"]
+    G = vertex_gradients(mesh.points, mesh.tets, U, fc.U.cells[mesh.tet_cell], mesh.bfaces,
+                         uvals[tri_face], udir[tri_face], cell_pos=centres[mesh.tet_cell])
+    return U, G
+
+
+def vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``).
 
     U: OpenFOAM's grad(U) is reconstructed at the vertices first (linear weighted least
@@ -175,7 +255,11 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
     (trapezoidal Taylor) samples.  grad U: a quadratic least-squares fit of those vertex
     values of U, the cell values and the Dirichlet face values around each vertex
     (``vertex_gradients``); OpenFOAM's grad(U) only serves the Taylor step of U.
+    On a decomposed polyMesh (``poly`` from ``tetmesh_from_case``) the cell-centre
+    vertices carry OpenFOAM's cell values of U exactly.
     """
+    if poly:
+        return _poly_vertex_fields(fc, mesh, poly)
     # cell values in the TetMesh's tet order
     gcells = fc.gradU.cells.reshape(-1, 9)[mesh.tet_cell]
     ucells = fc.U.cells[mesh.tet_cell]
@@ -226,11 +310,24 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
         except (OSError, KeyError, ValueError) as exc:
             log.warning("ignoring unreadable cache %s (%s)", cache_dir, exc)
     fc = read_case(case_dir, tname)
-    mesh = load_tetmesh(mpath) if (use_cache and mpath.is_file()) else tetmesh_from_case(fc)
-    U_vert, G_vert = vertex_fields(fc, mesh)
+    ppath = cache_dir / f"polytets-{mkey}.npz"
+    if use_cache and mpath.is_file() and (fc.is_tet or ppath.is_file()):
+        mesh = load_tetmesh(mpath)
+        poly = {}
+        if not fc.is_tet:
+            with np.load(ppath, allow_pickle=False) as z:
+                poly = {k: z[k] for k in z.files}
+        built = False
+    else:
+        mesh, poly = tetmesh_from_case(fc)
+        built = True
+    U_vert, G_vert = vertex_fields(fc, mesh, poly)
     if use_cache:
         try:
-            if not mpath.is_file():
+            if built:
+                if poly:
+                    cache_dir.mkdir(parents=True, exist_ok=True)
+                    np.savez(ppath, **poly)
                 save_tetmesh(mesh, mpath)
             if fkey:
                 np.savez(fpath, U_vert=U_vert, G_vert=G_vert, U_cells=fc.U.cells[mesh.tet_cell],

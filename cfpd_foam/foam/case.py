@@ -2,8 +2,9 @@
 
 Parsing is done by foamlib (ASCII, binary and gzip-compressed files); this
 module turns what it returns into flat numpy arrays and checks that the case
-is one cfpd_foam can use: a reconstructed case, a purely tetrahedral mesh, and
-the fields U and grad(U) at the chosen time.
+is one cfpd_foam can use: a reconstructed case and the fields U and grad(U) at the
+chosen time.  Any polyMesh is read (tetrahedra, hexahedra, prisms, polyhedra); ``foam.
+polytets`` decomposes the non-tetrahedral ones.
 
 Conventions: OpenFOAM's ``grad(U)`` tensor is T_ij = d U_j / d x_i.  This
 module returns the *velocity gradient* ``gradU[c, i, j] = d U_i / d x_j`` (the
@@ -58,31 +59,39 @@ class FieldData:
 
 @dataclass
 class FoamCase:
-    """A solved, tetrahedral OpenFOAM case at one time.
+    """A solved OpenFOAM case at one time.
 
     Attributes:
         path: case directory.
         time: name of the time directory that was read (e.g. ``"2.5"``).
         points: (P, 3) mesh points [m].
-        faces: (F, 3) point indices of each (triangular) face, OpenFOAM order.
+        faces: (F, 3) point indices of each face when every face is a triangle, else None.
+        face_offsets: (F+1,), face_points: the point indices of face f are
+            ``face_points[face_offsets[f]:face_offsets[f+1]]`` (any polygon).
         owner: (F,) owner cell of each face.
         neighbour: (F_internal,) neighbour cell of each internal face.
         n_cells: number of cells C.
         patches: boundary patches in file order.
         U: velocity field.
         gradU: velocity-gradient field (d U_i / d x_j, see module docstring).
+        cell_kinds: e.g. ``"400 hexahedra"`` (counts of each cell shape).
+        is_tet: every cell is a tetrahedron (4 triangular faces).
     """
 
     path: Path
     time: str
     points: np.ndarray
-    faces: np.ndarray
+    faces: np.ndarray | None
+    face_offsets: np.ndarray
+    face_points: np.ndarray
     owner: np.ndarray
     neighbour: np.ndarray
     n_cells: int
     patches: list[PatchInfo]
     U: FieldData
     gradU: FieldData
+    cell_kinds: str = ""
+    is_tet: bool = True
 
 
 _NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
@@ -289,8 +298,7 @@ def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase
         FoamCase with flat numpy arrays (SI units).
 
     Raises:
-        FoamCaseError: not a case, not reconstructed, time not found, a field missing,
-            a mesh that is not purely tetrahedral (with a count of each cell kind).
+        FoamCaseError: not a case, not reconstructed, time not found, a field missing.
     """
     case_dir = Path(case_dir).resolve()
     check_case_dir(case_dir)
@@ -312,14 +320,14 @@ def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase
     cell_of_face = np.concatenate([owner, neighbour])
     size_of = np.concatenate([sizes, sizes[: neighbour.size]])
     faces_per_cell = np.bincount(cell_of_face, minlength=n_cells)
-    if np.any(sizes != 3) or np.any(faces_per_cell != 4):
+    if np.any(sizes < 3):
+        bad = int(np.flatnonzero(sizes < 3)[0])
         raise FoamCaseError(
-            f"{case_dir}/constant/polyMesh: the mesh is not purely tetrahedral "
-            f"({_describe_cells(size_of, cell_of_face, n_cells)} of {n_cells} cells). "
-            "cfpd_foam needs a tetrahedral mesh: mesh the geometry with gmsh "
-            "(3D, tetrahedra only, '-format msh2') and convert it with gmshToFoam."
+            f"{case_dir}/constant/polyMesh/faces: face {bad} has {int(sizes[bad])} points "
+            "(a face needs at least 3). The mesh is broken; regenerate it and run checkMesh."
         )
-    faces = flat.reshape(-1, 3)
+    is_tet = bool(np.all(sizes == 3) and np.all(faces_per_cell == 4))
+    faces = flat.reshape(-1, 3) if np.all(sizes == 3) else None
     write_u = "Solve the flow first (the case's Allrun runs the solver)."
     write_grad = (
         "Write it with:  postProcess -func 'grad(U)' -time " + tname
@@ -328,8 +336,10 @@ def read_case(case_dir: str | Path, time: str | float | None = None) -> FoamCase
     U = _read_field(case_dir, tname, "U", patches, n_cells, 1, write_u)
     gradU = _read_field(case_dir, tname, "grad(U)", patches, n_cells, 2, write_grad)
     return FoamCase(
-        path=case_dir, time=tname, points=points, faces=faces, owner=owner,
-        neighbour=neighbour, n_cells=n_cells, patches=patches, U=U, gradU=gradU,
+        path=case_dir, time=tname, points=points, faces=faces, face_offsets=offsets,
+        face_points=flat, owner=owner, neighbour=neighbour, n_cells=n_cells, patches=patches,
+        U=U, gradU=gradU, cell_kinds=_describe_cells(size_of, cell_of_face, n_cells),
+        is_tet=is_tet,
     )
 
 

@@ -77,22 +77,60 @@ def vertex_values(
     Returns:
         (P, K) vertex values.
     """
+    nc, nf = tets.shape[0], bfaces.shape[0]
+    return vertex_values_polyhedral(
+        points, tets.ravel(), np.repeat(np.arange(nc), tets.shape[1]),
+        points[tets].mean(axis=1), cell_values, bfaces.ravel(),
+        np.repeat(np.arange(nf), bfaces.shape[1]), face_centres(points, bfaces), bface_values,
+        bface_dirichlet, bface_priority, cell_grad, bface_grad, vert_grad)
+
+
+def vertex_values_polyhedral(
+    points: np.ndarray,
+    cell_vert: np.ndarray,
+    cell_of: np.ndarray,
+    centres: np.ndarray,
+    cell_values: np.ndarray,
+    bface_vert: np.ndarray,
+    bface_of: np.ndarray,
+    bface_centres: np.ndarray,
+    bface_values: np.ndarray,
+    bface_dirichlet: np.ndarray,
+    bface_priority: np.ndarray,
+    cell_grad: np.ndarray | None = None,
+    bface_grad: np.ndarray | None = None,
+    vert_grad: np.ndarray | None = None,
+) -> np.ndarray:
+    """``vertex_values`` for cells and boundary faces of any shape, given as incidences.
+
+    Args:
+        points: (P, 3) vertex positions [m].
+        cell_vert, cell_of: (N,) the pairs (vertex, cell) of each vertex of each cell
+            (each pair once).
+        centres: (C, 3) cell centres [m] (where the cell values live).
+        cell_values: (C, K).
+        bface_vert, bface_of: (M,) the pairs (vertex, boundary face).
+        bface_centres: (B, 3) [m]; bface_values, bface_dirichlet, bface_priority and the
+            gradients: as for ``vertex_values``.
+
+    Returns:
+        (P, K) vertex values.
+    """
     n_pts = points.shape[0]
     cell_values = cell_values.reshape(cell_values.shape[0], -1)
     bface_values = bface_values.reshape(bface_values.shape[0], -1)
     k = cell_values.shape[1]
-    centres = points[tets].mean(axis=1)
 
     # samples: (vertex, position, source) triples; values are gathered one component
     # at a time from their source (cell or soft boundary face) to keep memory low
-    soft = np.flatnonzero(~bface_dirichlet)
-    n_cs = 4 * tets.shape[0]
-    sv = np.concatenate([tets.ravel(), bfaces[soft].ravel()])
-    src_cell = np.repeat(np.arange(tets.shape[0]), 4)
-    src_face = np.repeat(soft, 3)
+    soft_pair = ~bface_dirichlet[bface_of]
+    n_cs = cell_vert.size
+    sv = np.concatenate([cell_vert, bface_vert[soft_pair]])
+    src_cell = cell_of
+    src_face = bface_of[soft_pair]
     dx = np.empty((sv.size, 3))
     dx[:n_cs] = centres[src_cell]
-    dx[n_cs:] = face_centres(points, bfaces[src_face]) if soft.size else 0.0
+    dx[n_cs:] = bface_centres[src_face] if src_face.size else 0.0
     dx -= points[sv]                              # x_sample - x_vertex
     d2 = np.einsum("ij,ij->i", dx, dx)
     w = 1.0 / np.maximum(d2, 1e-300)
@@ -144,16 +182,14 @@ def vertex_values(
 
     # Dirichlet override, highest priority per vertex
     if bface_dirichlet.any():
-        dfaces = bfaces[bface_dirichlet]
-        dval = bface_values[bface_dirichlet]
-        dpri = bface_priority[bface_dirichlet]
-        dv = dfaces.ravel()
-        dp = np.repeat(dpri, 3)
+        dpair = ~soft_pair
+        dv = bface_vert[dpair]
+        dp = bface_priority[bface_of[dpair]]
         vmax = np.full(n_pts, -1)
         np.maximum.at(vmax, dv, dp)
         keep = dp == vmax[dv]
+        vals = bface_values[bface_of[dpair][keep]]
         dv = dv[keep]
-        vals = np.repeat(dval, 3, axis=0)[keep]
         cnt = np.bincount(dv, minlength=n_pts)
         hit = cnt > 0
         for c in range(k):
@@ -185,6 +221,7 @@ def vertex_gradients(
     bfaces: np.ndarray,
     bface_values: np.ndarray,
     bface_dirichlet: np.ndarray,
+    cell_pos: np.ndarray | None = None,
 ) -> np.ndarray:
     """Gradient at the vertices from a quadratic least-squares fit of the field around them.
 
@@ -246,7 +283,8 @@ def vertex_gradients(
     imposed[dverts.ravel()] = True
     face_pos = np.ascontiguousarray(pts[dverts].mean(axis=1)).reshape(-1, 3)
     face_vals = np.ascontiguousarray(bface_values.reshape(-1, k)[dfaces], dtype=np.float64)
-    cell_pos = np.ascontiguousarray(pts[tets].mean(axis=1))
+    cell_pos = np.ascontiguousarray(pts[tets].mean(axis=1) if cell_pos is None else cell_pos,
+                                    dtype=np.float64)
     out = np.empty((n_pts, k, 3))
     # a few chunks per thread, each with its own work arrays; a vertex's result does not
     # depend on the split (same samples, same order), so it is the same for any thread count
