@@ -112,6 +112,9 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     else:
         pts = read_positions(inj.path)
         res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
+    ax = case.plane_axis
+    if ax >= 0 and res.r.shape[0]:
+        _to_mid_plane(mesh, res, ax, tree)
     a = np.maximum(res.a, 0.0)
     if a.size and a.max() > a_max:
         # a rare draw beyond the bound: rebuild the lists for the actual largest radius
@@ -154,10 +157,25 @@ def prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
                       rotation=cfg.rotation and cfg.model != "tracer",
                       brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
-                      driver="fused" if cfg.driver == "auto" else cfg.driver)
+                      driver="fused" if cfg.driver == "auto" else cfg.driver,
+                      plane_axis=ax)
     slip = terminal_slip(cfg, particles)
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
+
+
+def _to_mid_plane(mesh, res: InjectionResult, ax: int, tree) -> None:
+    """2-D case: move the injected positions onto the mid-plane of the mesh along axis ax
+    (where the cell centres lie; OpenFOAM's tracker constrains particles to it likewise)
+    and locate them again, in place."""
+    from .mesh import locate
+
+    lo, hi = mesh.points[:, ax].min(), mesh.points[:, ax].max()
+    res.r[:, ax] = 0.5 * (lo + hi)
+    cells = locate(mesh, res.r, tree)
+    if np.any(cells < 0):
+        raise ValueError("2-D case: an injected position is outside the mesh on its mid-plane")
+    res.cell[:] = cells
 
 
 def run_terms(cfg: cfgmod.TrackConfig) -> dict[str, np.ndarray]:

@@ -120,8 +120,9 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
     timings["inject_s"] = time.perf_counter() - t1
     p = job.particles
     inj = job.injection.report()
-    log.info("case %s at time %s: %d tets, %d patches; %d particles injected (%s)",
-             case, loaded.time, loaded.mesh.n_tets, len(loaded.mesh.patch_names), p.n, inj)
+    log.info("case %s at time %s (%s): %d tets, %d patches; %d particles injected (%s)",
+             case, loaded.time, loaded.dimension, loaded.mesh.n_tets,
+             len(loaded.mesh.patch_names), p.n, inj)
     if job.injection.rejected_positions.shape[0]:
         log.warning("%d requested positions were not injected (%d outside the mesh, %d closer "
                     "than the radius to a wall); they are listed in rejected_positions.csv",
@@ -158,7 +159,7 @@ def run_case(case: Path, overrides: dict | None = None, overwrite: bool = False,
         bar.close()
     extra = {
         "case": str(loaded.path), "flow_time": loaded.time, "run": run_dir.name,
-        "end_time_s": t_end, "n_tets": loaded.mesh.n_tets,
+        "end_time_s": t_end, "n_tets": loaded.mesh.n_tets, "dimension": loaded.dimension,
         "patches": dict(zip(loaded.mesh.patch_names, loaded.mesh.patch_types, strict=True)),
         "injection": inj, "particles": job.diagnostics,
         "engine": {"driver": job.setup.driver, "force_terms": list(job.setup.terms),

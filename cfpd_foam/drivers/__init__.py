@@ -37,7 +37,9 @@ class RunSetup:
     scheme (N,) int8; coef (N, N_COEF) step coefficients; terms {name: (k,) packed
     parameters}, par their concatenation; patch_action / patch_en / patch_et (P,);
     wall_ptr / wall_idx wall lists for radius wall_reach [m], wall_bounds (B, 5);
-    gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep'.
+    gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep';
+    plane_axis: -1 (3-D), or the axis (0, 1, 2) normal to a 2-D case's plane, along which
+    every step's displacement and velocity are zeroed.
     """
 
     dt: float
@@ -61,6 +63,7 @@ class RunSetup:
     gap: np.ndarray
     stats: np.ndarray
     driver: str = "fused"
+    plane_axis: int = -1
     spec: KernelSpec = field(init=False)
 
     def __post_init__(self) -> None:
@@ -95,7 +98,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               wall_idx: np.ndarray | None = None, wall_reach: float | None = None,
               wall_bounds: np.ndarray | None = None, faxen: bool = True,
               rotation: bool = True, brownian_torque: bool = True,
-              J: float = SOLID_SPHERE_J, driver: str = "fused") -> RunSetup:
+              J: float = SOLID_SPHERE_J, driver: str = "fused",
+              plane_axis: int = -1) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -111,6 +115,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
             built for radius wall_reach [m] (built here if None, for the largest radius).
         faxen, rotation, brownian_torque: switches; J = I / (m a^2).
         driver: 'fused' (non-interacting particles) or 'lockstep'.
+        plane_axis: -1, or the axis normal to the plane of a 2-D case (0, 1, 2): the
+            particles' motion along it is zeroed (``foam.plane_axis``).
     """
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
@@ -143,7 +149,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     patch_et=patch_et, wall_ptr=wall_ptr, wall_idx=wall_idx,
                     wall_reach=float(wall_reach), wall_bounds=wall_bounds,
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
-                    driver=driver)
+                    driver=driver, plane_axis=int(plane_axis))
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
@@ -161,7 +167,7 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
          mesh.bface_xyz, s.wall_bounds, s.wall_ptr, s.wall_idx)
     F = (flow.uvt, flow.ovt, flow.lapU, flow.G_vert)
     B = (s.patch_action, s.patch_en, s.patch_et)
-    R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach)
+    R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach, s.plane_axis)
     fconst = np.empty((n, 6))
     k.constant_force_table(s.par, p.a, p.m, p.rho, s.rho_f, s.mu, fconst)
     args = (M, F, B, R, s.par, fconst, s.coef, p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch,

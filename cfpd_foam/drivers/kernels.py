@@ -253,6 +253,14 @@ def integrate_and_move(M, B, R, cf, smp, c, lam, rx, ry, rz, vx, vy, vz, wx, wy,
                 cf[C_NOISE_R] != 0.0, st_rng)
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
 
+    # 2-D case: no motion normal to the plane (as OpenFOAM's constrainDisplacement)
+    if R[7] == 0:
+        dx = vx = 0.0
+    elif R[7] == 1:
+        dy = vy = 0.0
+    elif R[7] == 2:
+        dz = vz = 0.0
+
     # ---- move: walk, patch actions at boundary faces
     x1, y1, z1 = rx + dx, ry + dy, rz + dz
     crossings = 0

@@ -36,12 +36,15 @@ from .vertex_values import (
     vertex_values_polyhedral,
 )
 
-__all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values"]
+__all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values",
+           "plane_axis"]
+
+AXES = "xyz"
 
 log = logging.getLogger(__name__)
 
 # bump when the vertex-value scheme changes, so cached fields are rebuilt
-FIELDS_VERSION = 4
+FIELDS_VERSION = 5
 
 
 @dataclass
@@ -70,6 +73,20 @@ class LoadedCase:
     mesh_key: str = ""
     fields_key: str = ""
 
+    @property
+    def plane_axis(self) -> int:
+        """-1 for a 3-D case; for a 2-D one, the axis normal to its plane (``plane_axis``)."""
+        return plane_axis(self.mesh)
+
+    @property
+    def dimension(self) -> str:
+        """'3-D', or e.g. '2-D (x-y plane, z empty)'."""
+        ax = self.plane_axis
+        if ax < 0:
+            return "3-D"
+        inplane = "-".join(a for i, a in enumerate(AXES) if i != ax)
+        return f"2-D ({inplane} plane, {AXES[ax]} empty)"
+
     def _cache_for(self, *keys: str) -> Path | None:
         return self.cache_dir if all(keys) else None
 
@@ -94,6 +111,35 @@ class LoadedCase:
         out = cached_arrays(self._cache_for(self.mesh_key), f"walls-{self.mesh_key}",
                             cache_key("wall_candidates-v2", mask, float(reach)), build)
         return out["wall_ptr"], out["wall_idx"]
+
+
+def plane_axis(mesh: TetMesh) -> int:
+    """The axis (0, 1, 2) normal to the 'empty' patches of a 2-D case, -1 without them.
+
+    Raises:
+        FoamCaseError when the empty patches are not all normal to one coordinate axis.
+    """
+    empty = [i for i, t in enumerate(mesh.patch_types) if t == "empty"]
+    if not empty:
+        return -1
+    nrm = np.abs(mesh.bface_normal[np.isin(mesh.bface_patch, empty)])
+    ax = int(np.argmax(nrm.sum(axis=0)))
+    if nrm.shape[0] == 0 or nrm[:, ax].min() < 1.0 - 1e-6:
+        names = [mesh.patch_names[i] for i in empty]
+        raise FoamCaseError(
+            f"constant/polyMesh/boundary: the 'empty' patches {names} are not all normal to "
+            "one coordinate axis; cfpd_foam supports 2-D cases whose empty front and back "
+            "planes are normal to x, y or z.")
+    return ax
+
+
+def _zero_out_of_plane(mesh: TetMesh, U: np.ndarray, G: np.ndarray) -> None:
+    """In a 2-D case, U and grad U have no component normal to the plane (in place)."""
+    ax = plane_axis(mesh)
+    if ax >= 0:
+        U[:, ax] = 0.0
+        G[:, ax, :] = 0.0
+        G[:, :, ax] = 0.0
 
 
 def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
@@ -214,7 +260,7 @@ def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
     bstart = off[n_int]
     bpt = flat[bstart:]
     bof = face_of[bstart:] - n_int
-    fctr, _ = face_centres_areas(fc.points, off, flat)
+    fctr, farea = face_centres_areas(fc.points, off, flat)
     bctr = fctr[n_int:]
     bcell = fc.owner[n_int:]
     bpatch = np.empty(bcell.size, dtype=np.int32)
@@ -226,7 +272,8 @@ def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
     U0 = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, fc.U.cells, bpt, bof,
                                   bctr, uvals, udir, upri, cell_grad=gcells.reshape(-1, 3, 3),
                                   bface_grad=gvals.reshape(-1, 3, 3),
-                                  vert_grad=G_foam.reshape(-1, 3, 3))
+                                  vert_grad=G_foam.reshape(-1, 3, 3),
+                                  bface_normal=farea[n_int:])
     split = poly["centre_faces"]
     Us = np.zeros((split.size, 3))
     if split.size:
@@ -243,6 +290,7 @@ def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
     tri_face = poly["bface_face"]
     G = vertex_gradients(mesh.points, mesh.tets, U, fc.U.cells[mesh.tet_cell], mesh.bfaces,
                          uvals[tri_face], udir[tri_face], cell_pos=centres[mesh.tet_cell])
+    _zero_out_of_plane(mesh, U, G)
     return U, G
 
 
@@ -256,7 +304,8 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray] | Non
     values of U, the cell values and the Dirichlet face values around each vertex
     (``vertex_gradients``); OpenFOAM's grad(U) only serves the Taylor step of U.
     On a decomposed polyMesh (``poly`` from ``tetmesh_from_case``) the cell-centre
-    vertices carry OpenFOAM's cell values of U exactly.
+    vertices carry OpenFOAM's cell values of U exactly.  In a 2-D case (``plane_axis``)
+    the components normal to the plane are zero (U_n and every d/dn, dU_n/d...).
     """
     if poly:
         return _poly_vertex_fields(fc, mesh, poly)
@@ -269,8 +318,9 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray] | Non
     uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, bcell)
     U = vertex_values(mesh.points, mesh.tets, ucells, mesh.bfaces, uvals, udir, upri,
                       cell_grad=gcells.reshape(-1, 3, 3), bface_grad=gvals.reshape(-1, 3, 3),
-                      vert_grad=G_foam.reshape(-1, 3, 3))
+                      vert_grad=G_foam.reshape(-1, 3, 3), bface_normal=mesh.bface_normal)
     G = vertex_gradients(mesh.points, mesh.tets, U, ucells, mesh.bfaces, uvals, udir)
+    _zero_out_of_plane(mesh, U, G)
     return U, G
 
 

@@ -16,7 +16,9 @@ Scheme (per vertex v, for each component of the field):
    noSlip, movingWallVelocity, ...) takes the mean of those faces' values: a
    no-slip wall vertex gets U = 0 exactly.  Where a vertex touches Dirichlet
    faces of several patches, the faces of ``wall``-type patches win (the rim
-   vertex between a wall and a uniform inlet is a wall vertex, U = 0).
+   vertex between a wall and a uniform inlet is a wall vertex, U = 0).  Where
+   faces of equal rank but different values meet (a moving lid and a fixed wall),
+   the mean loses its components normal to any of them, so U does not cross a wall.
 
 ``vertex_gradients`` then gives the gradient at the vertices: a quadratic least-squares
 fit around each vertex through those vertex values, the cell values and the Dirichlet
@@ -55,6 +57,7 @@ def vertex_values(
     cell_grad: np.ndarray | None = None,
     bface_grad: np.ndarray | None = None,
     vert_grad: np.ndarray | None = None,
+    bface_normal: np.ndarray | None = None,
 ) -> np.ndarray:
     """Vertex values of a cell-centred field (see the module docstring for the scheme).
 
@@ -73,6 +76,8 @@ def vertex_values(
             Taylor step f + (g_sample + g_vertex)/2 . (x_v - x_sample), which is exact for
             quadratic fields, before the fit (removes the O(h^2) curvature bias of the
             plain linear fit, e.g. 2 % of the centre speed in a coarse Poiseuille pipe).
+        bface_normal: (B, 3) optional normals of the boundary faces (vector fields: see
+            ``vertex_values_polyhedral``).
 
     Returns:
         (P, K) vertex values.
@@ -82,7 +87,7 @@ def vertex_values(
         points, tets.ravel(), np.repeat(np.arange(nc), tets.shape[1]),
         points[tets].mean(axis=1), cell_values, bfaces.ravel(),
         np.repeat(np.arange(nf), bfaces.shape[1]), face_centres(points, bfaces), bface_values,
-        bface_dirichlet, bface_priority, cell_grad, bface_grad, vert_grad)
+        bface_dirichlet, bface_priority, cell_grad, bface_grad, vert_grad, bface_normal)
 
 
 def vertex_values_polyhedral(
@@ -100,6 +105,7 @@ def vertex_values_polyhedral(
     cell_grad: np.ndarray | None = None,
     bface_grad: np.ndarray | None = None,
     vert_grad: np.ndarray | None = None,
+    bface_normal: np.ndarray | None = None,
 ) -> np.ndarray:
     """``vertex_values`` for cells and boundary faces of any shape, given as incidences.
 
@@ -112,6 +118,11 @@ def vertex_values_polyhedral(
         bface_vert, bface_of: (M,) the pairs (vertex, boundary face).
         bface_centres: (B, 3) [m]; bface_values, bface_dirichlet, bface_priority and the
             gradients: as for ``vertex_values``.
+        bface_normal: (B, 3) face normals (any length) of a vector field (K = 3): where
+            Dirichlet faces of one priority with different values meet at a vertex (the
+            corner of a moving lid and a fixed wall), the mean of their values loses its
+            components along every one of those faces' normals, so no flow crosses a wall
+            there (at the lid corner of a 2-D cavity: U = 0).
 
     Returns:
         (P, K) vertex values.
@@ -195,7 +206,23 @@ def vertex_values_polyhedral(
         for c in range(k):
             s = np.bincount(dv, weights=vals[:, c], minlength=n_pts)
             out[hit, c] = s[hit] / cnt[hit]
+        if bface_normal is not None:
+            _tangential_at_conflicts(out, dv, vals, bface_normal[bface_of[dpair][keep]])
     return out
+
+
+def _tangential_at_conflicts(out: np.ndarray, dv: np.ndarray, vals: np.ndarray,
+                             normals: np.ndarray) -> None:
+    """At vertices whose imposed samples (dv, vals, normals) disagree, remove from out[v]
+    its components along the span of those samples' normals (in place)."""
+    spread = np.zeros(out.shape[0])
+    np.maximum.at(spread, dv, np.abs(vals - out[dv]).max(axis=1))
+    for v in np.flatnonzero(spread > 1e-12 * max(1.0, float(np.abs(vals).max()))):
+        nv = normals[dv == v]
+        nv = nv / np.maximum(np.linalg.norm(nv, axis=1), 1e-300)[:, None]
+        _, sv, vt = np.linalg.svd(nv, full_matrices=False)
+        basis = vt[sv > 1e-6 * sv[0]]          # orthonormal span of the normals
+        out[v] -= basis.T @ (basis @ out[v])
 
 
 # ---------------------------------------------------------------- vertex gradients
