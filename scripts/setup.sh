@@ -7,6 +7,8 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 need_apt=()
 [ -f /usr/share/openfoam/etc/bashrc ] || need_apt+=(openfoam)
 command -v gmsh >/dev/null 2>&1 || need_apt+=(gmsh)
+# OpenFOAM's tutorials (tests/test_tutorials.py runs some of them)
+[ -d /usr/share/doc/openfoam-examples/examples ] || need_apt+=(openfoam-examples)
 [ -x /usr/bin/time ] || need_apt+=(time)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || need_apt+=(python3-venv)
 if [ ${#need_apt[@]} -gt 0 ]; then
