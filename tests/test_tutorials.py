@@ -61,8 +61,7 @@ def tutorial(root: Path, rel: str, mesh_cmds: str, solver: str,
 
 
 def _quiet(**kw):
-    base = {"output.positions": "true", "output.hdf5": "true", "output.tracks": "true",
-            "output.maxTrackParticles": "200"}
+    base = {"output.positions": "true", "output.hdf5": "true", "output.tracks": "true"}
     base.update({k: str(v) for k, v in kw.items()})
     return base
 
@@ -71,7 +70,7 @@ def open_outputs(run: Path, n: int) -> None:
     """tracks.vtp and the positions series open in pyvista."""
     import pyvista as pv
 
-    assert pv.read(run / "tracks.vtp").n_cells == min(n, 200)
+    assert pv.read(run / "tracks.vtp").n_cells == n
     first = sorted((run / "positions").glob("*.vtp"))[0]
     assert pv.read(first).n_points > 0
 
@@ -175,29 +174,36 @@ def test_cavity_orbit_period_against_streamline(cavity):
 
 # ---------------------------------------------------------------- pitzDaily
 def test_pitzdaily_recirculation(cases):
-    """1 000 tracers from the inlet of the backward-facing step (12 225 hexahedra, 2-D):
-    some enter the recirculation behind the step (x > 0, y < 0, moving upstream) and leave
-    it again through the outlet; at 0.2 s (~5 transit times) at least 95 % have escaped
-    through the outlet, the others are still active."""
+    """The backward-facing step (12 225 hexahedra, 2-D, steady k-epsilon flow).  Tracers
+    follow streamlines, and in a steady 2-D flow the recirculation bubble behind the step
+    is closed by its separating streamline: 1 000 tracers from the inlet all pass it (at
+    0.2 s, ~5 transit times, >= 95 % have left through the outlet, and none was ever
+    seen moving upstream, v_x < 0, at the 200 outputs), while 500 tracers put inside the
+    bubble (x in 5-60 mm, y in -24..-2 mm) circulate in it (every one moves upstream at
+    some output) and none leaves it in 0.2 s."""
     case = tutorial(cases, "incompressible/simpleFoam/pitzDaily", "blockMesh", "simpleFoam",
                     control={"endTime": "200", "writeInterval": "200"})
-    run, s = run_case(case, _quiet(**{
-        "model": "tracer", "nParticles": 1000, "deltaT": "2e-5", "endTime": "0.2",
-        "writeInterval": "1e-3", "injection.type": "patch", "injection.patch": "inlet",
-        "name": "recirc"}), overwrite=True)
+    lc = load_case(case)
+    base = {"model": "tracer", "deltaT": "2e-5", "endTime": "0.2", "writeInterval": "1e-3",
+            "output.maxTrackParticles": "1000"}
+    run, s = run_case(case, _quiet(**base, **{
+        "nParticles": 1000, "injection.type": "patch", "injection.patch": "inlet",
+        "name": "inlet"}), overwrite=True)
     p = _final_state(run)
-    check_every_fate(load_case(case), p, s)
+    check_every_fate(lc, p, s)
     assert s["escaped"]["per_patch"].get("outlet", 0) >= 950
     assert s["deposited"]["total"] == 0
     with h5py.File(run / "trajectories.h5") as f:
-        r, v, idx = f["r"][:], f["v"][:], f["index"][:]
-    back = (r[..., 0] > 0) & (r[..., 1] < 0) & (v[..., 0] < 0)
-    entered = np.any(back, axis=0)
-    fate = p.fate[np.argsort(p.id)][idx]
-    print("recorded", idx.size, "entered the recirculation", entered.sum(),
-          "of which escaped", np.sum(entered & (fate == ESCAPED)))
-    assert np.sum(entered & (fate == ESCAPED)) >= 5
+        assert f["v"].shape[1] == 1000 and not np.any(f["v"][..., 0] < 0)
     open_outputs(run, 1000)
+    run, s = run_case(case, _quiet(**base, **{
+        "nParticles": 500, "injection.type": "box", "injection.min": "(0.005 -0.024 -1e-3)",
+        "injection.max": "(0.06 -0.002 1e-3)", "name": "bubble"}), overwrite=True)
+    p = _final_state(run)
+    check_every_fate(lc, p, s)
+    assert s["active"] == 500
+    with h5py.File(run / "trajectories.h5") as f:
+        assert np.all(np.any(f["v"][..., 0] < 0, axis=0))
 
 
 # ---------------------------------------------------------------- elbow
