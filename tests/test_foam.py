@@ -221,10 +221,30 @@ def _hex_case(root: Path) -> Path:
         hdr.format(cls="volVectorField", obj="U")
         + "dimensions [0 1 -1 0 0 0 0]; internalField uniform (0 0 0);\n"
         + "boundaryField { walls { type noSlip; } }\n")
+    (root / "1" / "grad(U)").write_text(
+        hdr.format(cls="volTensorField", obj="grad(U)")
+        + "dimensions [0 0 -1 0 0 0 0]; internalField uniform (0 0 0 0 0 0 0 0 0);\n"
+        + "boundaryField { walls { type calculated; value uniform (0 0 0 0 0 0 0 0 0); } }\n")
     return root
 
 
-def test_not_tetrahedral(tmp_path):
+def test_hexahedron_is_decomposed(tmp_path):
+    """One hexahedron (a polyMesh written by hand): read, split into 12 tets about its
+    centre, which is vertex 8 and carries the cell value; the walls' vertices U = 0."""
     case = _hex_case(tmp_path / "hex")
-    with pytest.raises(FoamCaseError, match=r"not purely tetrahedral \(1 hexahedra of 1 cells\)"):
+    fc = read_case(case)
+    assert not fc.is_tet and fc.cell_kinds == "1 hexahedra"
+    lc = load_case(case, use_cache=False)
+    m = lc.mesh
+    assert m.n_tets == 12 and m.points.shape[0] == 9
+    np.testing.assert_allclose(m.points[8], [0.5, 0.5, 0.5], atol=1e-15)
+    assert m.volume.sum() == pytest.approx(1.0, rel=1e-12)
+    assert np.all(lc.U_vert == 0.0) and lc.dimension == "3-D"
+
+
+def test_broken_face_is_a_clear_error(tmp_path):
+    case = _hex_case(tmp_path / "hex")
+    f = case / "constant" / "polyMesh" / "faces"
+    f.write_text(f.read_text().replace("4(0 3 2 1)", "2(0 3)"))
+    with pytest.raises(FoamCaseError, match=r"polyMesh/faces: face 0 has 2 points"):
         read_case(case)

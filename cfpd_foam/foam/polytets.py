@@ -75,6 +75,15 @@ class PolyTets:
     cell_volumes: np.ndarray
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (faster than np.cross for large N)."""
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return out
+
+
 def _segment_sum(values: np.ndarray, seg: np.ndarray, n: int) -> np.ndarray:
     """Sum of rows of ``values`` (N, ...) per segment id ``seg`` (N,) -> (n, ...)."""
     flat = values.reshape(values.shape[0], -1)
@@ -102,7 +111,7 @@ def face_centres_areas(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     q = points[flat[nxt]]
     mean = _segment_sum(p, face_of, n_f) / sizes[:, None]
     m = mean[face_of]
-    n = np.cross(q - p, m - p)
+    n = _cross(q - p, m - p)
     a = np.linalg.norm(n, axis=1)
     ctr = _segment_sum(a[:, None] * (p + q + m), face_of, n_f)
     asum = np.bincount(face_of, weights=a, minlength=n_f)
@@ -115,7 +124,7 @@ def face_centres_areas(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
         o = offsets[:-1][tri]
         p0, p1, p2 = points[flat[o]], points[flat[o + 1]], points[flat[o + 2]]
         ctr[tri] = (p0 + p1 + p2) / 3.0
-        area[tri] = 0.5 * np.cross(p1 - p0, p2 - p0)
+        area[tri] = 0.5 * _cross(p1 - p0, p2 - p0)
     return ctr, area
 
 
@@ -165,7 +174,8 @@ def _triangles(offsets: np.ndarray, flat: np.ndarray, faces: np.ndarray, centre:
 def _six_vol(x: np.ndarray, a, b, c, apex) -> np.ndarray:
     """6 x signed volume of (a, b, c, apex): positive when apex is on the side of the
     triangle's normal (b - a) x (c - a)."""
-    return np.einsum("ij,ij->i", np.cross(x[b] - x[a], x[c] - x[a]), x[apex] - x[a])
+    xa = x[a]
+    return np.einsum("ij,ij->i", _cross(x[b] - xa, x[c] - xa), x[apex] - xa)
 
 
 def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray,
@@ -228,9 +238,9 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     tets[:n_tri] = np.column_stack([a, c, b, n_pts + own_c])
     tets[n_tri:] = np.column_stack([a[inner], b[inner], c[inner], n_pts + nbr[f[inner]]])
     tet_cell = np.concatenate([own_c, nbr[f[inner]]])
-    xt = x[tets]
-    det = np.einsum("ij,ij->i", np.cross(xt[:, 1] - xt[:, 0], xt[:, 2] - xt[:, 0]),
-                    xt[:, 3] - xt[:, 0])
+    x0 = x[tets[:, 0]]
+    det = np.einsum("ij,ij->i", _cross(x[tets[:, 1]] - x0, x[tets[:, 2]] - x0),
+                    x[tets[:, 3]] - x0)
     if np.any(det <= 0):
         raise DecompositionError(np.unique(tet_cell[det <= 0]))
 
@@ -248,7 +258,11 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     lo = np.concatenate([np.minimum(tets[:, i], tets[:, j]) for i, j in edge_of_face])
     hi = np.concatenate([np.maximum(tets[:, i], tets[:, j]) for i, j in edge_of_face])
     cell3 = np.tile(tet_cell, 3)
-    order = np.lexsort((hi, lo, cell3))
+    n_x = x.shape[0]
+    if n_cells * float(n_x) ** 2 < 2.0**62:
+        order = np.argsort((cell3 * n_x + lo) * n_x + hi)
+    else:
+        order = np.lexsort((hi, lo, cell3))
     p, q = order[0::2], order[1::2]
     same = (cell3[p] == cell3[q]) & (lo[p] == lo[q]) & (hi[p] == hi[q])
     if order.size % 2 or not np.all(same):
