@@ -263,7 +263,7 @@ def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
     fctr, farea = face_centres_areas(fc.points, off, flat)
     bctr = fctr[n_int:]
     bcell = fc.owner[n_int:]
-    bpatch = np.empty(bcell.size, dtype=np.int32)
+    bpatch = np.zeros(bcell.size, dtype=np.int32)     # only its size is used
     gcells = fc.gradU.cells.reshape(-1, 9)
     gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", bpatch, bcell)
     G_foam = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, gcells, bpt, bof,
