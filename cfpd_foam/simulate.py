@@ -143,6 +143,9 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
     else:
         pts = read_positions(inj.path)
         res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
+    ax = case.plane_axis
+    if ax >= 0 and res.r.shape[0]:
+        _to_mid_plane(mesh, res, ax, tree)
     a = np.maximum(res.a, 0.0)
     if a.size and a.max() > a_max:
         # a rare draw beyond the bound: rebuild the lists for the actual largest radius
@@ -188,10 +191,24 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
                       driver="fused" if cfg.driver == "auto" else cfg.driver,
                       drag_factor=drag_factor,
-                      schiller_naumann="schillerNaumann" in per_step_drag)
+                      schiller_naumann="schillerNaumann" in per_step_drag, plane_axis=ax)
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
+
+
+def _to_mid_plane(mesh, res: InjectionResult, ax: int, tree) -> None:
+    """2-D case: move the injected positions onto the mid-plane of the mesh along axis ax
+    (where the cell centres lie; OpenFOAM's tracker constrains particles to it likewise)
+    and locate them again, in place."""
+    from .mesh import locate
+
+    lo, hi = mesh.points[:, ax].min(), mesh.points[:, ax].max()
+    res.r[:, ax] = 0.5 * (lo + hi)
+    cells = locate(mesh, res.r, tree)
+    if np.any(cells < 0):
+        raise ValueError("2-D case: an injected position is outside the mesh on its mid-plane")
+    res.cell[:] = cells
 
 
 def run_terms(cfg: cfgmod.TrackConfig) -> dict[str, np.ndarray]:
@@ -343,8 +360,9 @@ def _short_setup(job: Job, dt: float) -> RunSetup:
         s = job.setup
         p = job.particles
         coef = np.empty_like(s.coef)
-        step_coefficients(s.scheme, p.a, p.m, p.inertia, s.mu, s.kT, float(dt), s.rotation,
-                          bool(job.cfg.brownian_torque), coef)
+        drag = np.ones(p.n) if s.drag_factor is None else s.drag_factor
+        step_coefficients(s.scheme, p.a, p.m, p.inertia, drag, s.mu, s.kT, float(dt),
+                          s.rotation, bool(job.cfg.brownian_torque), coef)
         memo.clear()
         memo[dt] = dataclasses.replace(s, dt=float(dt), coef=coef)
     return memo[dt]

@@ -40,6 +40,8 @@ class RunSetup:
     gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep';
     drag_factor (N,) the constant drag corrections (1 / Cc); schiller_naumann: the
     per-step finite-Re drag correction.
+    plane_axis: -1 (3-D), or the axis (0, 1, 2) normal to a 2-D case's plane, along which
+    every step's displacement and velocity are zeroed.
     """
 
     dt: float
@@ -65,6 +67,7 @@ class RunSetup:
     driver: str = "fused"
     drag_factor: np.ndarray | None = None
     schiller_naumann: bool = False
+    plane_axis: int = -1
     spec: KernelSpec = field(init=False)
 
     def __post_init__(self) -> None:
@@ -101,8 +104,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               wall_bounds: np.ndarray | None = None, faxen: bool = True,
               rotation: bool = True, brownian_torque: bool = True,
               J: float = SOLID_SPHERE_J, driver: str = "fused",
-              drag_factor: np.ndarray | None = None, schiller_naumann: bool = False
-              ) -> RunSetup:
+              drag_factor: np.ndarray | None = None, schiller_naumann: bool = False,
+              plane_axis: int = -1) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -121,6 +124,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
         drag_factor: (N,) constant factor of each particle's translational resistance
             (the constant ``drag`` parts, e.g. 1 / Cc of Cunningham); 1 if None.
         schiller_naumann: correct the drag per step by f(Re_p) (Schiller-Naumann).
+        plane_axis: -1, or the axis normal to the plane of a 2-D case (0, 1, 2): the
+            particles' motion along it is zeroed (``foam.plane_axis``).
     """
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
@@ -157,7 +162,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     wall_reach=float(wall_reach), wall_bounds=wall_bounds,
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
                     driver=driver, drag_factor=drag_factor,
-                    schiller_naumann=bool(schiller_naumann))
+                    schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis))
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
@@ -175,7 +180,7 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
          mesh.bface_xyz, s.wall_bounds, s.wall_ptr, s.wall_idx)
     F = (flow.uvt, flow.ovt, flow.lapU, flow.G_vert)
     B = (s.patch_action, s.patch_en, s.patch_et)
-    R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach)
+    R = (s.rho_f, s.mu, s.dt, s.faxen, s.rotation, s.J, s.wall_reach, s.plane_axis)
     fconst = np.empty((n, 6))
     k.constant_force_table(s.par, p.a, p.m, p.rho, s.rho_f, s.mu, fconst)
     args = (M, F, B, R, s.par, fconst, s.coef, p.r, p.v, p.omega, p.q, p.cell, p.fate, p.patch,

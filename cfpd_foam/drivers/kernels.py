@@ -283,6 +283,14 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
                 cf[C_NOISE_R] != 0.0, st_rng)
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
 
+    # 2-D case: no motion normal to the plane (as OpenFOAM's constrainDisplacement)
+    if R[7] == 0:
+        dx = vx = 0.0
+    elif R[7] == 1:
+        dy = vy = 0.0
+    elif R[7] == 2:
+        dz = vz = 0.0
+
     # ---- non-finite state (NaN / inf from the flow, the forces or the update): fate
     # INVALID, the particle kept as it was at the start of the step; never counted active
     if not math.isfinite(dx + dy + dz + vx + vy + vz + wx + wy + wz + q0 + q1 + q2 + q3):

@@ -27,15 +27,24 @@ from ..mesh import (
 )
 from .case import FoamCase, FoamCaseError, read_case, select_time
 from .derived_cache import cache_key, cached_arrays, write_npz
+from .polytets import DecompositionError, decompose_polymesh, face_centres_areas
 from .tets import tets_from_polymesh
-from .vertex_values import DIRICHLET_BCS, vertex_gradients, vertex_values
+from .vertex_values import (
+    DIRICHLET_BCS,
+    vertex_gradients,
+    vertex_values,
+    vertex_values_polyhedral,
+)
 
-__all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values"]
+__all__ = ["FoamCaseError", "LoadedCase", "load_case", "read_case", "boundary_face_values",
+           "plane_axis"]
+
+AXES = "xyz"
 
 log = logging.getLogger(__name__)
 
 # bump when the vertex-value scheme changes, so cached fields are rebuilt
-FIELDS_VERSION = 4
+FIELDS_VERSION = 5
 
 
 @dataclass
@@ -64,6 +73,20 @@ class LoadedCase:
     mesh_key: str = ""
     fields_key: str = ""
 
+    @property
+    def plane_axis(self) -> int:
+        """-1 for a 3-D case; for a 2-D one, the axis normal to its plane (``plane_axis``)."""
+        return plane_axis(self.mesh)
+
+    @property
+    def dimension(self) -> str:
+        """'3-D', or e.g. '2-D (x-y plane, z empty)'."""
+        ax = self.plane_axis
+        if ax < 0:
+            return "3-D"
+        inplane = "-".join(a for i, a in enumerate(AXES) if i != ax)
+        return f"2-D ({inplane} plane, {AXES[ax]} empty)"
+
     def _cache_for(self, *keys: str) -> Path | None:
         return self.cache_dir if all(keys) else None
 
@@ -88,6 +111,35 @@ class LoadedCase:
         out = cached_arrays(self._cache_for(self.mesh_key), f"walls-{self.mesh_key}",
                             cache_key("wall_candidates-v2", mask, float(reach)), build)
         return out["wall_ptr"], out["wall_idx"]
+
+
+def plane_axis(mesh: TetMesh) -> int:
+    """The axis (0, 1, 2) normal to the 'empty' patches of a 2-D case, -1 without them.
+
+    Raises:
+        FoamCaseError when the empty patches are not all normal to one coordinate axis.
+    """
+    empty = [i for i, t in enumerate(mesh.patch_types) if t == "empty"]
+    if not empty:
+        return -1
+    nrm = np.abs(mesh.bface_normal[np.isin(mesh.bface_patch, empty)])
+    ax = int(np.argmax(nrm.sum(axis=0)))
+    if nrm.shape[0] == 0 or nrm[:, ax].min() < 1.0 - 1e-6:
+        names = [mesh.patch_names[i] for i in empty]
+        raise FoamCaseError(
+            f"constant/polyMesh/boundary: the 'empty' patches {names} are not all normal to "
+            "one coordinate axis; cfpd_foam supports 2-D cases whose empty front and back "
+            "planes are normal to x, y or z.")
+    return ax
+
+
+def _zero_out_of_plane(mesh: TetMesh, U: np.ndarray, G: np.ndarray) -> None:
+    """In a 2-D case, U and grad U have no component normal to the plane (in place)."""
+    ax = plane_axis(mesh)
+    if ax >= 0:
+        U[:, ax] = 0.0
+        G[:, ax, :] = 0.0
+        G[:, :, ax] = 0.0
 
 
 def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
@@ -115,11 +167,6 @@ def boundary_face_values(fc: FoamCase, field: str, bface_patch: np.ndarray,
     for patch in fc.patches:
         sl = slice(patch.start - n_int, patch.start - n_int + patch.size)
         bc = fd.patch_bc[patch.name]
-        if bc == "empty":
-            raise FoamCaseError(
-                f"{fc.path}/{fc.time}/{field}: patch '{patch.name}' is 'empty' (a 2-D case). "
-                "cfpd_foam tracks particles in 3-D meshes only."
-            )
         if patch.type == "wall":
             priority[sl] = 2
         val = fd.patch_values.get(patch.name)
@@ -149,25 +196,106 @@ def _field_files(case_dir: Path, time: str) -> list[Path]:
     return out
 
 
-def tetmesh_from_case(fc: FoamCase) -> TetMesh:
-    """Build the TetMesh of a read FoamCase."""
+def tetmesh_from_case(fc: FoamCase) -> tuple[TetMesh, dict[str, np.ndarray]]:
+    """Build the TetMesh of a read FoamCase.
+
+    A purely tetrahedral polyMesh gives its own tets; any other is decomposed
+    (``foam.polytets``: cell centres become vertices).
+
+    Returns:
+        (mesh, poly): poly is empty for a tet polyMesh, else the decomposition's maps:
+        ``bface_face`` (Bt,) polyMesh boundary face of each boundary triangle,
+        ``centre_faces`` (Fc,) faces split from their centre, ``n_poly_points`` ().
+    """
     starts = np.array([p.start for p in fc.patches], dtype=np.int64)
     sizes = np.array([p.size for p in fc.patches], dtype=np.int64)
     n_int = fc.neighbour.size
-    if sizes.sum() != fc.faces.shape[0] - n_int:
+    n_faces = fc.face_offsets.size - 1
+    if sizes.sum() != n_faces - n_int:
         raise FoamCaseError(
             f"{fc.path}/constant/polyMesh/boundary: the patches hold {int(sizes.sum())} faces "
-            f"but the mesh has {fc.faces.shape[0] - n_int} boundary faces."
+            f"but the mesh has {n_faces - n_int} boundary faces."
         )
-    topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
-                              starts, sizes)
-    mesh = build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
-                         topo.bface_tet, [p.name for p in fc.patches],
-                         [p.type for p in fc.patches])
-    return renumber_for_locality(mesh)
+    names, types = [p.name for p in fc.patches], [p.type for p in fc.patches]
+    if fc.is_tet:
+        topo = tets_from_polymesh(fc.points, fc.faces, fc.owner, fc.neighbour, fc.n_cells,
+                                  starts, sizes)
+        mesh = build_tetmesh(fc.points, topo.tets, topo.neighbours, topo.bfaces,
+                             topo.bface_patch, topo.bface_tet, names, types)
+        return renumber_for_locality(mesh), {}
+    try:
+        pt = decompose_polymesh(fc.points, fc.face_offsets, fc.face_points, fc.owner,
+                                fc.neighbour, fc.n_cells, starts, sizes)
+    except DecompositionError as exc:
+        raise FoamCaseError(
+            f"{fc.path}/constant/polyMesh: {exc}. Run checkMesh on the case and improve "
+            "those cells (or remesh).") from None
+    topo = pt.topo
+    mesh = build_tetmesh(pt.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
+                         topo.bface_tet, names, types, tet_cell=pt.tet_cell)
+    log.info("decomposed %s into %d tets (%d faces split from their centre)",
+             fc.cell_kinds, mesh.n_tets, pt.centre_faces.size)
+    poly = {"bface_face": pt.bface_face, "centre_faces": pt.centre_faces,
+            "n_poly_points": np.array(pt.n_poly_points)}
+    return renumber_for_locality(mesh), poly
 
 
-def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
+def _poly_vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """``vertex_fields`` on a decomposed polyMesh: the polyMesh points by the same fits
+    over the polyhedral cells and polygon faces, the cell-centre vertices the cell values,
+    the split-face centres their face's value (Dirichlet) or the mean of its points."""
+    n0 = int(poly["n_poly_points"])
+    nc = fc.n_cells
+    n_int = fc.neighbour.size
+    off, flat = fc.face_offsets, fc.face_points
+    sizes = np.diff(off)
+    face_of = np.repeat(np.arange(sizes.size), sizes)
+    # (cell, point) pairs, each once
+    cell_of = np.concatenate([fc.owner[face_of], fc.neighbour[face_of[: off[n_int]]]])
+    pt_of = np.concatenate([flat, flat[: off[n_int]]])
+    key = np.unique(cell_of * n0 + pt_of)
+    pair_cell, pair_pt = key // n0, key % n0
+    centres = mesh.points[n0: n0 + nc]
+    bstart = off[n_int]
+    bpt = flat[bstart:]
+    bof = face_of[bstart:] - n_int
+    fctr, farea = face_centres_areas(fc.points, off, flat)
+    bctr = fctr[n_int:]
+    bcell = fc.owner[n_int:]
+    bpatch = np.zeros(bcell.size, dtype=np.int32)     # only its size is used
+    gcells = fc.gradU.cells.reshape(-1, 9)
+    gvals, gdir, gpri = boundary_face_values(fc, "grad(U)", bpatch, bcell)
+    G_foam = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, gcells, bpt, bof,
+                                      bctr, gvals, gdir, gpri)
+    uvals, udir, upri = boundary_face_values(fc, "U", bpatch, bcell)
+    U0 = vertex_values_polyhedral(fc.points, pair_pt, pair_cell, centres, fc.U.cells, bpt, bof,
+                                  bctr, uvals, udir, upri, cell_grad=gcells.reshape(-1, 3, 3),
+                                  bface_grad=gvals.reshape(-1, 3, 3),
+                                  vert_grad=G_foam.reshape(-1, 3, 3),
+                                  bface_normal=farea[n_int:])
+    split = poly["centre_faces"]
+    Us = np.zeros((split.size, 3))
+    if split.size:
+        s_of = np.repeat(np.arange(split.size), sizes[split])
+        s_pts = np.concatenate([flat[off[f]: off[f + 1]] for f in split])
+        for j in range(3):
+            Us[:, j] = np.bincount(s_of, weights=U0[s_pts, j], minlength=split.size)
+        Us /= sizes[split, None]
+        bnd = split >= n_int
+        b = split[bnd] - n_int
+        imposed = udir[b]
+        Us[np.flatnonzero(bnd)[imposed]] = uvals[b[imposed]]
+    U = np.concatenate([U0, fc.U.cells, Us])
+    tri_face = poly["bface_face"]
+    G = vertex_gradients(mesh.points, mesh.tets, U, fc.U.cells[mesh.tet_cell], mesh.bfaces,
+                         uvals[tri_face], udir[tri_face], cell_pos=centres[mesh.tet_cell])
+    _zero_out_of_plane(mesh, U, G)
+    return U, G
+
+
+def vertex_fields(fc: FoamCase, mesh: TetMesh, poly: dict[str, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Vertex values of U (P, 3) and grad U (P, 3, 3) (scheme: ``foam.vertex_values``).
 
     U: OpenFOAM's grad(U) is reconstructed at the vertices first (linear weighted least
@@ -175,7 +303,12 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
     (trapezoidal Taylor) samples.  grad U: a quadratic least-squares fit of those vertex
     values of U, the cell values and the Dirichlet face values around each vertex
     (``vertex_gradients``); OpenFOAM's grad(U) only serves the Taylor step of U.
+    On a decomposed polyMesh (``poly`` from ``tetmesh_from_case``) the cell-centre
+    vertices carry OpenFOAM's cell values of U exactly.  In a 2-D case (``plane_axis``)
+    the components normal to the plane are zero (U_n and every d/dn, dU_n/d...).
     """
+    if poly:
+        return _poly_vertex_fields(fc, mesh, poly)
     # cell values in the TetMesh's tet order
     gcells = fc.gradU.cells.reshape(-1, 9)[mesh.tet_cell]
     ucells = fc.U.cells[mesh.tet_cell]
@@ -185,8 +318,9 @@ def vertex_fields(fc: FoamCase, mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
     uvals, udir, upri = boundary_face_values(fc, "U", mesh.bface_patch, bcell)
     U = vertex_values(mesh.points, mesh.tets, ucells, mesh.bfaces, uvals, udir, upri,
                       cell_grad=gcells.reshape(-1, 3, 3), bface_grad=gvals.reshape(-1, 3, 3),
-                      vert_grad=G_foam.reshape(-1, 3, 3))
+                      vert_grad=G_foam.reshape(-1, 3, 3), bface_normal=mesh.bface_normal)
     G = vertex_gradients(mesh.points, mesh.tets, U, ucells, mesh.bfaces, uvals, udir)
+    _zero_out_of_plane(mesh, U, G)
     return U, G
 
 
@@ -232,13 +366,27 @@ def load_case(case_dir: str | Path, time: str | float | None = None,
                                   cache_dir, mkey, fkey)
             _discard(fpath, "its arrays do not fit the cached mesh")
     fc = read_case(case_dir, tname) if dec is None else dec.read()
-    mesh = _cached_tetmesh(mpath) if (use_cache and mpath.is_file()) else None
-    if mesh is None:
-        mesh = tetmesh_from_case(fc)
-    U_vert, G_vert = vertex_fields(fc, mesh)
+    ppath = cache_dir / f"polytets-{mkey}.npz"
+    mesh, poly = None, {}
+    if use_cache and mpath.is_file() and (fc.is_tet or ppath.is_file()):
+        mesh = _cached_tetmesh(mpath)
+        if mesh is not None and not fc.is_tet:
+            try:
+                with np.load(ppath, allow_pickle=False) as z:
+                    poly = {k: z[k] for k in z.files}
+            except Exception as exc:  # noqa: BLE001 - any failure means: rebuild
+                _discard(ppath, f"{type(exc).__name__}: {exc}")
+                mesh, poly = None, {}
+    built = mesh is None
+    if built:
+        mesh, poly = tetmesh_from_case(fc)
+    U_vert, G_vert = vertex_fields(fc, mesh, poly)
     if use_cache:
         try:
-            if not mpath.is_file():
+            if built:
+                if poly:
+                    cache_dir.mkdir(parents=True, exist_ok=True)
+                    write_npz(ppath, **poly)
                 save_tetmesh(mesh, mpath)
             if fkey:
                 write_npz(fpath, U_vert=U_vert, G_vert=G_vert,
