@@ -478,27 +478,11 @@ driver          auto;       // auto | fused | lockstep (all particles one step a
 """
 
 
-def _forces_example() -> str:
-    """The ``forces`` sub-dictionary of the example, from the registered terms."""
-    lines = ["forces                      // force and torque terms Q^p (Eq. 8)", "{"]
-    for name, term in force_terms().items():
-        lines.append(f"    {name}")
-        lines.append("    {")
-        on = "true" if term.default_on else "false"
-        lines.append(f"        enabled     {on};{' ' * max(1, 8 - len(on))}// {term.help}")
-        for p in term.params:
-            unit = f" [{p.unit}]" if p.unit else ""
-            lines.append(f"        {p.name:<11s} {p.default};{' ' * max(1, 8 - len(p.default))}"
-                         f"//{unit} {p.help}")
-        lines.append("    }")
-    lines += ["}", ""]
-    return "\n".join(lines)
-
-
-def _drag_example() -> str:
-    """The ``drag`` sub-dictionary of the example, from the registered corrections."""
-    lines = ["drag                        // corrections of the Stokes drag 6 pi mu a", "{"]
-    for name, part in drag_corrections().items():
+def _parts_example(section: str, comment: str, parts: dict) -> str:
+    """A sub-dictionary of the example (``forces``, ``drag``) from its registered parts:
+    each part's ``enabled`` and parameters with their defaults, units and help."""
+    lines = [f"{section:<27s} // {comment}", "{"]
+    for name, part in parts.items():
         lines.append(f"    {name}")
         lines.append("    {")
         on = "true" if part.default_on else "false"
@@ -513,7 +497,9 @@ def _drag_example() -> str:
 
 
 EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace(
-    "@FORCES@\n", _forces_example() + "\n" + _drag_example())
+    "@FORCES@\n",
+    _parts_example("forces", "force and torque terms Q^p (Eq. 8)", force_terms()) + "\n"
+    + _parts_example("drag", "corrections of the Stokes drag 6 pi mu a", drag_corrections()))
 
 
 # --------------------------------------------------------------------------------------

@@ -27,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -585,19 +584,14 @@ def mesh_hash(files: list[Path]) -> str:
 
 def save_tetmesh(mesh: TetMesh, path: Path) -> None:
     """Write a TetMesh to ``path`` (.npz, uncompressed, so loading is a memory copy)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from .io.atomic import atomic_path
+
     arrays = {f.name: getattr(mesh, f.name) for f in fields(mesh)
               if f.name not in ("patch_names", "patch_types")}
     arrays["patch_names"] = np.array(mesh.patch_names)
     arrays["patch_types"] = np.array(mesh.patch_types)
-    # atomically: a temporary file of this process, then a rename (never a partial entry)
-    tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
-    try:
+    with atomic_path(path) as tmp:  # never a partial entry
         np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def load_tetmesh(path: Path) -> TetMesh:

@@ -79,14 +79,10 @@ def write_npz(path: Path, **arrays: np.ndarray) -> None:
     """``np.savez(path, **arrays)`` atomically: into a temporary file of this process in
     the same folder, then ``os.replace`` onto ``path`` (readers see the old entry or the
     new one, never a part).  The temporary file is removed if writing fails."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.stem}.tmp{os.getpid()}.npz")
-    try:
+    from ..io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
         np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 # entries this process wrote for the first time (``discard_written``)
