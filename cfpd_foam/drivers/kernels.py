@@ -32,9 +32,11 @@ assembly (gravity, finite particles, rotation).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba as nb
 import numpy as np
+from numba.core.errors import NumbaPerformanceWarning
 
 # ASSEMBLY BEGIN (drivers.build replaces this import by the run's assembly)
 from cfpd_foam.drivers.assembly_default import (
@@ -79,6 +81,11 @@ from cfpd_foam.physics.boundaries import (
 )
 from cfpd_foam.physics.resistance.schiller_naumann import schiller_naumann_factor
 from cfpd_foam.physics.resistance.stokes import self_resistance
+
+# the per-particle step functions ask for parallel=True only for its copy propagation
+# (``_advance_particle``); numba's note that they have no parallel loop is expected
+warnings.filterwarnings("ignore", message=r"\s*The keyword argument 'parallel=True' was "
+                        "specified but no transformation", category=NumbaPerformanceWarning)
 
 # per-particle counters in ``stats``
 STAT_CROSSINGS = 0      # internal faces crossed

@@ -298,8 +298,9 @@ def _read_part(d: Path) -> _Part:
         raise FoamCaseError(
             f"{pm}: the mesh is not purely tetrahedral "
             f"({_describe_cells(size_of, cell_of_face, n_cells)} of {n_cells} cells). "
-            "cfpd_foam needs a tetrahedral mesh: mesh the geometry with gmsh "
-            "(3D, tetrahedra only, '-format msh2') and convert it with gmshToFoam."
+            "A decomposed case is read directly only for tetrahedral meshes; for this mesh "
+            "reconstruct the case first (reconstructPar, then postProcess -func 'grad(U)'), "
+            "and cfpd_foam decomposes its cells into tetrahedra itself."
         )
     return _Part(d, points, flat.reshape(-1, 3), owner, neighbour, patches, paddr,
                  np.abs(faddr) - 1, faddr < 0, caddr)
@@ -365,9 +366,11 @@ def _assemble(dec: DecomposedCase) -> FoamCase:
         dec, parts, patches, slots, n_cells, "grad(U)", 2,
         f"Write it with:  mpirun -np {len(parts)} postProcess -parallel -func 'grad(U)' "
         f"-time {dec.time}  (the case's Allrun -np N does this).")
-    return FoamCase(path=dec.path, time=dec.time, points=points, faces=faces, owner=owner,
+    return FoamCase(path=dec.path, time=dec.time, points=points, faces=faces,
+                    face_offsets=np.arange(0, 3 * n_faces + 1, 3, dtype=np.int64),
+                    face_points=faces.ravel().copy(), owner=owner,
                     neighbour=neighbour[:n_int].copy(), n_cells=n_cells, patches=patches,
-                    U=U, gradU=gradU)
+                    U=U, gradU=gradU, cell_kinds=f"{n_cells} tetrahedra", is_tet=True)
 
 
 def _global_patches(parts: list[_Part], n_int: int, n_faces: int, where: str
