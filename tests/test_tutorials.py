@@ -121,8 +121,8 @@ def test_cavity_tracers_circulate(cavity):
     check_every_fate(load_case(cavity), p, s)
     assert s["active"] == 200 and s["dimension"].startswith("2-D")
     with h5py.File(run / "trajectories.h5") as f:
-        r = f["r"][:]
-    assert np.all(r[..., 2][np.isfinite(r[..., 2])] == 0.005)
+        r = f["particles/tracked/position/value"][:]
+    assert np.all(r[..., 2] == np.float32(0.005))   # stored as float32
     # they move: all but those near the vortex centre get 1 cm from where they started
     assert np.mean(np.nanmax(np.linalg.norm(r - r[:1], axis=2), axis=0) > 0.01) > 0.9
     open_outputs(run, 200)
@@ -155,7 +155,8 @@ def test_cavity_orbit_period_against_streamline(cavity):
         overwrite=True)
     assert s["active"] == 1 and s["engine"]["rejected_steps"] == 0
     with h5py.File(run / "trajectories.h5") as f:
-        t, r = f["time"][:].astype(float), f["r"][:, 0, :].astype(float)
+        g = f["particles/tracked/position"]
+        t, r = g["time"][:].astype(float), g["value"][:, 0, :].astype(float)
     period = np.diff(_crossings(t, r[:, 0], 0.05, -1))
 
     lc = load_case(cavity)
@@ -194,7 +195,8 @@ def test_pitzdaily_recirculation(cases):
     assert s["escaped"]["per_patch"].get("outlet", 0) >= 950
     assert s["deposited"]["total"] == 0
     with h5py.File(run / "trajectories.h5") as f:
-        assert f["v"].shape[1] == 1000 and not np.any(f["v"][..., 0] < 0)
+        v = f["particles/tracked/velocity/value"][:]
+        assert v.shape[1] == 1000 and not np.any(v[..., 0] < 0)
     open_outputs(run, 1000)
     run, s = run_case(case, _quiet(**base, **{
         "nParticles": 500, "injection.type": "box", "injection.min": "(0.005 -0.024 -1e-3)",
@@ -203,7 +205,7 @@ def test_pitzdaily_recirculation(cases):
     check_every_fate(lc, p, s)
     assert s["active"] == 500
     with h5py.File(run / "trajectories.h5") as f:
-        assert np.all(np.any(f["v"][..., 0] < 0, axis=0))
+        assert np.all(np.any(f["particles/tracked/velocity/value"][..., 0] < 0, axis=0))
 
 
 # ---------------------------------------------------------------- elbow

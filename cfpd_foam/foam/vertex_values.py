@@ -213,14 +213,19 @@ def vertex_values_polyhedral(
 
 def _tangential_at_conflicts(out: np.ndarray, dv: np.ndarray, vals: np.ndarray,
                              normals: np.ndarray) -> None:
-    """At vertices whose imposed samples (dv, vals, normals) disagree, remove from out[v]
-    its components along the span of those samples' normals (in place)."""
+    """At vertices whose imposed samples (dv, vals, normals) disagree where walls of
+    different orientation meet (an edge or corner, e.g. a cavity's lid and side walls),
+    remove from out[v] its components along the span of those samples' normals (in
+    place).  Samples of one flat (or gently curved: normals within ~10 degrees) patch that
+    differ, a nonuniform inlet profile, are not a conflict: their mean stays."""
     spread = np.zeros(out.shape[0])
     np.maximum.at(spread, dv, np.abs(vals - out[dv]).max(axis=1))
     for v in np.flatnonzero(spread > 1e-12 * max(1.0, float(np.abs(vals).max()))):
         nv = normals[dv == v]
         nv = nv / np.maximum(np.linalg.norm(nv, axis=1), 1e-300)[:, None]
         _, sv, vt = np.linalg.svd(nv, full_matrices=False)
+        if sv.size < 2 or sv[1] < 0.1 * sv[0]:
+            continue   # one orientation: no edge between walls here
         basis = vt[sv > 1e-6 * sv[0]]          # orthonormal span of the normals
         out[v] -= basis.T @ (basis @ out[v])
 

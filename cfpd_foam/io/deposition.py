@@ -174,7 +174,7 @@ def write_deposition_vtp(path: str | Path, mesh: TetMesh, dmap: DepositionMap) -
     """
     import pyvista as pv
 
-    from .vtk import _write_vtp
+    from .atomic import atomic_path
 
     path = Path(path)
     tri = mesh.bfaces[dmap.faces]
@@ -190,8 +190,8 @@ def write_deposition_vtp(path: str | Path, mesh: TetMesh, dmap: DepositionMap) -
     surf.field_data["patch_names"] = np.array(dmap.patch_names or [""], dtype=str)
     surf.field_data["duration_s"] = np.array([dmap.duration])
     surf.field_data["injected"] = np.array([dmap.n_injected])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_vtp(path, surf)
+    with atomic_path(path) as tmp:   # pyvista's writer: the map has polygons
+        surf.save(tmp, binary=True)
     return path
 
 

@@ -134,6 +134,7 @@ def read_particles(run_dir: str | Path) -> ParticleTable | None:
     path = trajectory_path(run_dir)
     if path is None:
         return None
+    _open(path).close()   # a clear error if it is not HDF5 at all
     try:
         p = read_state(path)
         with _open(path) as f:
@@ -156,6 +157,7 @@ def read_tracks(run_dir: str | Path) -> TrackLines | None:
     path = trajectory_path(run_dir)
     if path is None:
         return None
+    _open(path).close()
     try:
         p = read_state(path)
         traj = read_trajectory(path, p)

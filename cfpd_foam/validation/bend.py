@@ -65,6 +65,9 @@ def diameter_for_stokes(stk: float, u_mean: float, tube_d: float, rho_p: float, 
                         mean_free_path: float | None = MEAN_FREE_PATH_AIR) -> float:
     """Particle diameter [m] with Stk = rho_p d^2 Cc U / (9 mu D); Cc of Davies (1945) with
     the given mean free path [m] (None: Cc = 1)."""
+    if not u_mean > 0.0:
+        raise ValueError(f"mean inlet speed {u_mean!r} m/s: no flow into the bend (check the "
+                         "solved case's inlet)")
     target = 9.0 * mu * tube_d * stk / (rho_p * u_mean)
 
     def f(d):
