@@ -329,33 +329,22 @@ SCHEMA: tuple[Entry, ...] = (
 )
 
 
-def _force_entries() -> tuple[Entry, ...]:
-    """Schema entries declared by the registered force terms (``physics.parts``):
-    ``forces.<term>.enabled`` and one ``forces.<term>.<param>`` per parameter."""
+def _part_entries(section: str, parts: dict, label: str) -> tuple[Entry, ...]:
+    """Schema entries declared by registered parts (``physics.parts``: force terms,
+    drag corrections): ``<section>.<name>.enabled`` and one ``<section>.<name>.<param>``
+    per parameter; ``label`` prefixes the names in messages."""
     out = []
-    for name, term in force_terms().items():
-        out.append(_e(f"forces.{name}.enabled", "true" if term.default_on else "false", "",
-                      f"{term.help} (model {', '.join(term.models)})", boolean,
-                      f"{name}.enabled"))
-        out += [_e(f"forces.{name}.{p.name}", p.default, p.unit, p.help, p.parse,
-                   f"{name}.{p.name}") for p in term.params]
-    return tuple(out)
-
-
-def _drag_entries() -> tuple[Entry, ...]:
-    """Schema entries declared by the registered drag corrections (``physics.parts.
-    DragCorrection``): ``drag.<name>.enabled`` and one ``drag.<name>.<param>`` each."""
-    out = []
-    for name, part in drag_corrections().items():
-        out.append(_e(f"drag.{name}.enabled", "true" if part.default_on else "false", "",
+    for name, part in parts.items():
+        out.append(_e(f"{section}.{name}.enabled", "true" if part.default_on else "false", "",
                       f"{part.help} (model {', '.join(part.models)})", boolean,
-                      f"drag.{name}.enabled"))
-        out += [_e(f"drag.{name}.{p.name}", p.default, p.unit, p.help, p.parse,
-                   f"drag.{name}.{p.name}") for p in part.params]
+                      f"{label}{name}.enabled"))
+        out += [_e(f"{section}.{name}.{p.name}", p.default, p.unit, p.help, p.parse,
+                   f"{label}{name}.{p.name}") for p in part.params]
     return tuple(out)
 
 
-SCHEMA = SCHEMA + _force_entries() + _drag_entries()
+SCHEMA = (SCHEMA + _part_entries("forces", force_terms(), "")
+          + _part_entries("drag", drag_corrections(), "drag."))
 
 _ENTRIES = {e.key: e for e in SCHEMA}
 # the sub-dictionaries of the top level, in schema order (``patches`` is read by its rules)

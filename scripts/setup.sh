@@ -10,6 +10,7 @@ command -v gmsh >/dev/null 2>&1 || need_apt+=(gmsh)
 # OpenFOAM's tutorials (tests/test_tutorials.py runs some of them)
 [ -d /usr/share/doc/openfoam-examples/examples ] || need_apt+=(openfoam-examples)
 [ -x /usr/bin/time ] || need_apt+=(time)
+command -v pvpython >/dev/null 2>&1 || need_apt+=(paraview)   # the outputs' real client (tests)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || need_apt+=(python3-venv)
 if [ ${#need_apt[@]} -gt 0 ]; then
     SUDO=""
