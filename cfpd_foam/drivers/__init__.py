@@ -21,7 +21,7 @@ from ..particles import SOLID_SPHERE_J, ParticleSet
 from ..patches import contact_mask, patch_interactions
 from ..physics.parts import RunContext, force_terms
 from .build import KernelSpec, kernels_for, spec_for
-from .kernels import N_COEF, N_SAMPLE, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
+from .kernels import N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
 
 DRIVERS = ("fused", "lockstep")
 
@@ -200,18 +200,23 @@ _LOCKSTEP_IN = (5, 6, 17, 18, 19, 20)                          # fconst coef a m
 
 
 def _advance_lockstep_sorted(k, args, order: np.ndarray) -> None:
-    """Run the lockstep kernel on copies of the particle arrays gathered into tet order,
-    then scatter the results back.  A lockstep step visits every particle twice; with the
-    particles' ~20 state arrays in index order and their tets in tet order each visit
-    missed the cache about once per array (~1 us per particle-step at N = 2e4); gathered,
-    consecutive particles are neighbours in memory and in the mesh.  The arithmetic per
-    particle is unchanged, so the results are bit-identical."""
+    """Step all particles together, on copies of the particle arrays gathered into tet
+    order, then scatter the results back.  A lockstep step visits every particle once per
+    step; with the particles' ~20 state arrays in index order and their tets in tet order
+    each visit missed the cache about once per array (~1 us per particle-step at
+    N = 2e4); gathered, consecutive particles are neighbours in memory and in the mesh.
+    The arithmetic per particle is unchanged, so the results are bit-identical."""
     n = order.shape[0]
     a = list(args)
     for j in _LOCKSTEP_INOUT + _LOCKSTEP_IN:
         a[j] = np.ascontiguousarray(args[j][order])
-    a[23] = np.arange(n, dtype=np.int64)
-    k.advance_lockstep(*a, np.zeros((n, N_SAMPLE)), np.zeros((n, 6)))
+    M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate, rng, gap, \
+        am, m, rho, scheme, n_steps, t0, _order, stats = a
+    dt = R[2]
+    interaction = np.zeros((n, 6))
+    for s in range(n_steps):
+        k.lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell,
+                        fate, patch, t_fate, rng, gap, am, m, rho, scheme, t0 + s * dt, stats)
     for j in _LOCKSTEP_INOUT:
         args[j][order] = a[j]
 

@@ -104,7 +104,8 @@ def assembly_source(spec: KernelSpec) -> str:
 # the modules the kernels are compiled from (kernels.py and what it imports, the terms):
 # a change in any of them makes new kernel files; other modules may change freely
 _KERNEL_SOURCES = ("flow.py", "mesh.py", "particles.py", "collide.py", "rng.py",
-                   "integrators/*.py", "physics/*.py", "physics/*/*.py", "drivers/kernels.py")
+                   "integrators/*.py", "physics/*.py", "physics/*/*.py", "drivers/kernels.py",
+                   "drivers/prefetch.py")
 
 
 @lru_cache(maxsize=1)

@@ -15,8 +15,9 @@ A step of one particle is
 
 ``advance_fused`` runs both phases back to back for each particle over all its steps
 (parallel over particles, the tets of a particle stay in cache): the fast path for
-particles that do not interact.  ``advance_lockstep`` moves all particles one step at a
-time — phase 1 for all, the interactions, phase 2 for all — which is what hydrodynamic
+particles that do not interact.  ``lockstep_step`` moves all particles by one step, the
+interaction forces of that step (pair and many-body terms, computed by the driver for all
+particles from the state at the step's start) added between the phases: what
 interactions and collisions need.  Both call the same two phase functions with the same
 per-particle random streams, so for non-interacting particles they give bit-identical
 results.
@@ -49,6 +50,7 @@ from cfpd_foam.drivers.assembly_default import (
 )
 
 # ASSEMBLY END
+from cfpd_foam.drivers.prefetch import prefetch_row
 from cfpd_foam.flow import gradient_at, velocity_at
 from cfpd_foam.integrators.ou import (
     SCHEME_EXACT,
@@ -100,9 +102,6 @@ C_MOB, C_E1, C_F1, C_SRR, C_SVR, C_SVV, C_SOD, C_NOISE = 0, 1, 2, 3, 4, 5, 6, 7
 C_MOB_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11, 12, 13, 14, 15
 C_TAU, C_KTM = 16, 17   # tau_p [s] and kT/m [m^2/s^2]: the per-step drag correction (DRAG_SN)
 N_COEF = 18
-
-# phase-1 results per particle (lockstep): U (Faxen), Omega, F, T
-N_SAMPLE = 12
 
 MAX_WALK = 10000
 MAX_BOUNCES = 8
@@ -505,55 +504,60 @@ def advance_fused(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pat
 # non-inlined call per chunk, so that the tuples are unpacked (and their arrays
 # reference-counted) once per chunk rather than once per particle
 LOCKSTEP_CHUNK = 256
+# how many particles ahead ``_step_chunk`` prefetches a particle's rows
+PREFETCH_AHEAD = 24
 
 
 @nb.njit(cache=True, parallel=True)
-def _sample_chunk(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme, order,
-                  sampled, k0, k1):
-    """Phase 1 of the ACTIVE particles order[k0:k1] into sampled[i] (``advance_lockstep``).
-    ``parallel=True`` for the copy propagation (see ``_advance_particle``)."""
-    geo, neighbours, tets = M[0], M[1], M[2]
+def _step_chunk(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell, fate, patch,
+                t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats, k0, k1):
+    """One step of the ACTIVE particles k0 <= i < k1 with their interaction forces
+    (``lockstep_step``).  ``parallel=True`` for the copy propagation (see
+    ``_advance_particle``)."""
+    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
+     wall_idx) = M
     uvt, ovt, lapU, G_vert = F
-    for k in range(k0, k1):
-        i = order[k]
+    patch_action, patch_en, patch_et = B
+    for i in range(k0, k1):
+        j = i + PREFETCH_AHEAD
+        if j < k1:
+            cj = cell[j]
+            prefetch_row(coef, j, 0)
+            prefetch_row(coef, j, 64)
+            prefetch_row(coef, j, 128)
+            prefetch_row(fconst, j, 0)
+            prefetch_row(r, j, 0)
+            prefetch_row(v, j, 0)
+            prefetch_row(omega, j, 0)
+            prefetch_row(q, j, 0)
+            prefetch_row(geo, cj, 0)
+            prefetch_row(geo, cj, 64)
+            prefetch_row(uvt, cj, 0)
+            prefetch_row(uvt, cj, 64)
+            prefetch_row(ovt, cj, 0)
+            prefetch_row(ovt, cj, 64)
+            prefetch_row(lapU, cj, 0)
+            prefetch_row(neighbours, cj, 0)
         if fate[i] != ACTIVE:
             continue
         c = cell[i]
         rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
+        ai, sch = a[i], scheme[i]
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
-        res = sample_and_forces(
+        ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
             geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, _row6(fconst, i), c,
-            l0, l1, l2, l3, rx, ry, rz, v[i, 0], v[i, 1], v[i, 2], omega[i, 0],
-            omega[i, 1], omega[i, 2], a[i], m[i], rho_p[i], scheme[i])
-        for j in range(N_SAMPLE):
-            sampled[i, j] = res[j]
-
-
-@nb.njit(cache=True, parallel=True)
-def _move_chunk(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
-                scheme, t_now, order, fate, patch, t_fate, stats, k0, k1):
-    """Phase 2 of the ACTIVE particles order[k0:k1] with their interaction forces
-    (``advance_lockstep``); ``parallel=True`` as ``_sample_chunk``."""
-    (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
-     wall_idx) = M
-    patch_action, patch_en, patch_et = B
-    for k in range(k0, k1):
-        i = order[k]
-        if fate[i] != ACTIVE:
-            continue
-        c = cell[i]
-        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
-        s = sampled[i]
+            l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, ai, m[i], rho_p[i], sch)
         f = interaction[i]
-        smp = (s[0], s[1], s[2], s[3], s[4], s[5], s[6] + f[0], s[7] + f[1], s[8] + f[2],
-               s[9] + f[3], s[10] + f[4], s[11] + f[5])
+        smp = (ux, uy, uz, ox, oy, oz, fx + f[0], fy + f[1], fz + f[2], tx + f[3],
+               ty + f[4], tz + f[5])
         (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
          st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
             geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
             wall_idx, patch_action, patch_en, patch_et, R, _coef_row(coef, i), smp, c,
-            (l0, l1, l2, l3), (r[i, 0], r[i, 1], r[i, 2]), (v[i, 0], v[i, 1], v[i, 2]),
-            (omega[i, 0], omega[i, 1], omega[i, 2]), (q[i, 0], q[i, 1], q[i, 2], q[i, 3]),
-            gap[i], rng[i], a[i], scheme[i], t_now)
+            (l0, l1, l2, l3), (rx, ry, rz), (vx, vy, vz), (wx, wy, wz),
+            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], ai, sch, t_now)
         if f_new != ACTIVE:
             fate[i] = f_new
             patch[i] = f_patch
@@ -563,43 +567,20 @@ def _move_chunk(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, 
 
 
 @nb.njit(cache=True, parallel=True)
-def _lockstep_sample(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
-                     order, sampled):
+def lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell, fate,
+                  patch, t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats):
+    """One step of dt [s] from t_now [s] for every ACTIVE particle (the lockstep driver's
+    step): sample the flow and the local terms, add the particle's row of interaction
+    (N, 6) (the pair and many-body forces and torques [N, N m] of the step, computed by
+    the driver from the state at the step's start), update, walk, boundaries.  Arguments
+    as ``advance_fused`` (without n_steps and order: the particles are processed in index
+    order, which the driver makes tet order by gathering them)."""
     n = r.shape[0]
     for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
         k0 = ch * LOCKSTEP_CHUNK
-        _sample_chunk(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
-                      order, sampled, k0, min(k0 + LOCKSTEP_CHUNK, n))
-
-
-@nb.njit(cache=True, parallel=True)
-def _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
-                   scheme, t_now, order, fate, patch, t_fate, stats):
-    n = r.shape[0]
-    for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
-        k0 = ch * LOCKSTEP_CHUNK
-        _move_chunk(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
-                    scheme, t_now, order, fate, patch, t_fate, stats, k0,
+        _step_chunk(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell, fate,
+                    patch, t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats, k0,
                     min(k0 + LOCKSTEP_CHUNK, n))
-
-
-@nb.njit(cache=True)
-def advance_lockstep(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
-                     rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats, sampled,
-                     interaction):
-    """Advance every ACTIVE particle by n_steps steps of dt [s], all particles one step at
-    a time: phase 1 (sample, local terms) for all, the interactions, phase 2 (update,
-    walk, boundaries) for all.  Arguments as ``advance_fused``, plus the work arrays
-    sampled (N, N_SAMPLE) and interaction (N, 6): the pair and many-body forces and
-    torques [N, N m] of the step, added to the local terms (zero: no interaction part
-    in this build).
-    """
-    dt = R[2]
-    for s in range(n_steps):
-        _lockstep_sample(M, F, R, par, fconst, r, v, omega, cell, fate, a, m, rho_p, scheme,
-                         order, sampled)
-        _lockstep_move(M, B, R, coef, sampled, interaction, r, v, omega, q, cell, rng, gap, a,
-                       scheme, t0 + s * dt, order, fate, patch, t_fate, stats)
 
 
 @nb.njit(cache=True)
