@@ -7,3 +7,8 @@
 - ``options``: ``HydroOptions``, the switches of the hydrodynamics;
 - ``step``: ``overdamped_step``, the Ermak-McCammon step the lockstep driver calls.
 """
+
+from cfpd_foam.physics.hydro.options import HydroOptions
+from cfpd_foam.physics.hydro.step import HydroStep, overdamped_step
+
+__all__ = ["HydroOptions", "HydroStep", "overdamped_step"]

@@ -222,3 +222,25 @@ def rpy_apply(pos: np.ndarray, a: np.ndarray, mu: float, v: np.ndarray) -> np.nd
     out = np.empty_like(v)
     _apply(pos, a, float(mu), v, out)
     return out
+
+
+@nb.njit(cache=True)
+def pair_stats(pos: np.ndarray, a: np.ndarray) -> tuple:
+    """(number of overlapping pairs r < a_i + a_j, smallest gap (r - a_i - a_j) / a_mean
+    over all pairs, a_mean = (a_i + a_j)/2; inf for fewer than two spheres)."""
+    n = pos.shape[0]
+    count = 0
+    gmin = np.inf
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            dz = pos[i, 2] - pos[j, 2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            s = a[i] + a[j]
+            if r < s:
+                count += 1
+            g = (r - s) / (0.5 * s)
+            if g < gmin:
+                gmin = g
+    return count, gmin

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 # contact clamp: gaps below EPS_MIN * a are evaluated at EPS_MIN * a
 EPS_MIN = 1e-6
@@ -180,3 +181,21 @@ def rotation_normal(h: float, a: float) -> tuple:
             break
     # f = 1 / s; d alpha / dh = 1 / (a sinh alpha)
     return 1.0 / s, -ds / (s * s) / (a * sa)
+
+
+@nb.njit(cache=True)
+def wall_factors(a, h):
+    """Per-particle wall factors for radii a (N,) [m] and centre-wall distances h (N,) [m]
+    (np.inf: no wall).  Returns (N, 5): f_normal, df_normal/dh [1/m], f_parallel,
+    f_rot_parallel, f_rot_normal (translation normal / parallel to the wall, rotation
+    about an axis parallel to it / about its normal)."""
+    n = a.shape[0]
+    out = np.empty((n, 5))
+    for i in range(n):
+        fn, dfn = normal_mobility(h[i], a[i])
+        out[i, 0] = fn
+        out[i, 1] = dfn
+        out[i, 2] = parallel_mobility(h[i], a[i])[0]
+        out[i, 3] = rotation_parallel(h[i], a[i])[0]
+        out[i, 4] = rotation_normal(h[i], a[i])[0]
+    return out

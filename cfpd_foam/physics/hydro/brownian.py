@@ -1,0 +1,89 @@
+"""The Brownian factor: a matrix B with B B^T = M, applied to a standard normal vector.
+
+- ``cholesky_factor``: B = L, the lower Cholesky factor of a dense M (O(n^3) once per
+  configuration, then O(n^2) per draw);
+- ``lanczos_sqrt``: y = M^(1/2) z (the symmetric square root) by the Lanczos method of
+  Chow & Saad (SIAM J. Sci. Comput. 36, A2, 2014): y_k = |z| V_k T_k^(1/2) e_1 in the
+  Krylov space K_k(M, z), with full re-orthogonalisation, stopped when the relative
+  change |y_k - y_(k-1)| / |y_k| falls below ``tol``.  It needs only products M . v
+  (matrix-free for large N).
+
+Both give displacements with the covariance M (the Cholesky draw exactly, the Lanczos
+draw to the stated tolerance); they are different factors B, so the draws differ.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+
+class HydroError(ValueError):
+    """A grand mobility that cannot be factored, or a square root that did not converge."""
+
+
+def cholesky_factor(m: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor L (n, n) of the symmetric positive definite m (n, n)."""
+    try:
+        return np.linalg.cholesky(m)
+    except np.linalg.LinAlgError as exc:
+        raise HydroError(
+            "hydrodynamics: the grand mobility is not positive definite (Cholesky failed); "
+            "check for particles with non-positive radii or NaN positions"
+        ) from exc
+
+
+def lanczos_sqrt(
+    matvec: Callable[[np.ndarray], np.ndarray],
+    z: np.ndarray,
+    *,
+    tol: float = 1e-6,
+    max_iter: int = 200,
+) -> tuple[np.ndarray, int]:
+    """M^(1/2) z by Lanczos (Chow & Saad 2014); matvec(v) = M v for v (n,).
+
+    Returns (y (n,), iterations).  Stops when |y_k - y_(k-1)| <= tol |y_k|; raises
+    ``HydroError`` if that does not happen within max_iter iterations.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    n = z.shape[0]
+    znorm = float(np.linalg.norm(z))
+    if znorm == 0.0:
+        return np.zeros(n), 0
+    kmax = min(max_iter, n)
+    v = np.zeros((kmax + 1, n))
+    alpha = np.zeros(kmax)
+    beta = np.zeros(kmax)
+    v[0] = z / znorm
+    y_old = None
+    for k in range(kmax):
+        w = matvec(v[k])
+        alpha[k] = v[k] @ w
+        w -= alpha[k] * v[k]
+        if k > 0:
+            w -= beta[k - 1] * v[k - 1]
+        # full re-orthogonalisation (twice is enough, Giraud et al. 2005)
+        for _ in range(2):
+            w -= v[: k + 1].T @ (v[: k + 1] @ w)
+        beta[k] = float(np.linalg.norm(w))
+        t = np.diag(alpha[: k + 1]) + np.diag(beta[:k], 1) + np.diag(beta[:k], -1)
+        lam, q = np.linalg.eigh(t)
+        if lam[0] <= 0.0:
+            raise HydroError(
+                "hydrodynamics: Lanczos found a non-positive eigenvalue of the grand mobility"
+            )
+        coef = q @ (np.sqrt(lam) * q[0])
+        y = znorm * (v[: k + 1].T @ coef)
+        converged = beta[k] <= 1e-14 * abs(alpha[k]) or k + 1 == n
+        if y_old is not None:
+            change = np.linalg.norm(y - y_old) / np.linalg.norm(y)
+            converged = converged or change <= tol
+        if converged:
+            return y, k + 1
+        y_old = y
+        v[k + 1] = w / beta[k]
+    raise HydroError(
+        f"hydrodynamics: the Lanczos square root did not reach lanczosTol {tol} in "
+        f"{max_iter} iterations; raise lanczosMaxIter or use sqrtMethod cholesky"
+    )

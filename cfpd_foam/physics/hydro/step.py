@@ -1,0 +1,210 @@
+"""One overdamped (Ermak-McCammon) step of N spheres with hydrodynamic interactions.
+
+    dX = (U_inf + M . F + kT div M) dt + sqrt(2 kT dt) B . xi,    B B^T = M,
+
+for the generalised coordinates X = (x_i, phi_i) of every sphere (phi a rotation vector),
+with F = (F_i, T_i) the non-hydrodynamic forces and torques, U_inf = (U(x_i), Omega(x_i))
+the ambient flow at the centres and M the grand mobility (Ermak & McCammon, J. Chem.
+Phys. 69, 1352, 1978; the chapter's Eqs. 8-13 in the limit dt >> tau_p).
+
+M is the RPY grand mobility of ``rpy`` (``options.interactions``) or the particles' self
+mobilities; with ``options.wall_hindrance`` the self mobility of each sphere is the
+wall-hindered one of ``wall`` relative to its nearest wall (unit normal n into the
+fluid, centre distance h).  With interactions and walls both on, M is congruence-scaled,
+M' = S M S with S_i = [f_n^(1/2) n n + f_p^(1/2) (I - n n)] (translation) and the
+same with the rotational factors, so that every self block is exactly the hindered one,
+pair interactions are screened alike and M' stays positive definite (S is invertible).
+
+The drift kT div M: every RPY pair block is divergence-free and the free self blocks
+are constant (see ``rpy``), so the only term is the hindered self mobility's,
+kT d(mu_n)/dh n, which keeps the equilibrium density uniform near a wall.  (The
+position dependence that S brings into the pair blocks is neglected in the drift; it is
+of the order of the pair interaction times a / h.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cfpd_foam.physics.hydro import rpy
+from cfpd_foam.physics.hydro.brownian import cholesky_factor, lanczos_sqrt
+from cfpd_foam.physics.hydro.options import HydroOptions
+from cfpd_foam.physics.hydro.wall import wall_factors
+
+
+@dataclass(frozen=True)
+class HydroStep:
+    """Result of ``overdamped_step``.
+
+    displacement, rotation   (N, 3) [m], [rad]: the step of the centres and the rotation
+                             vectors (deterministic + drift + Brownian)
+    velocity, angular_velocity  (N, 3) [m/s], [rad/s]: the deterministic part / dt
+                             (U + M.F + kT div M, Omega + M.T)
+    n_overlaps               pairs with r < a_i + a_j (interactions on; else 0)
+    min_gap                  smallest (r - a_i - a_j) / a_mean (inf: not computed or N < 2)
+    n_wall_contacts          particles with h <= a (evaluated at the contact clamp)
+    lanczos_iterations       Lanczos iterations of the Brownian draw (0 if not used)
+    method                   'self' (no interactions), 'cholesky', 'lanczos' or 'none'
+                             (kT = 0: no Brownian draw)
+    """
+
+    displacement: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    n_overlaps: int
+    min_gap: float
+    n_wall_contacts: int
+    lanczos_iterations: int
+    method: str
+
+
+def _as(name: str, x, shape: tuple) -> np.ndarray:
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape != shape:
+        raise ValueError(f"overdamped_step: {name} must have shape {shape}, got {x.shape}")
+    if not np.all(np.isfinite(x)) and name != "wall_gap":
+        raise ValueError(f"overdamped_step: {name} has non-finite values")
+    return x
+
+
+def _frame(normals: np.ndarray, par: np.ndarray, nor: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) tensors par (I - n n) + nor n n for per-particle factors par, nor (N,)."""
+    nn = normals[:, :, None] * normals[:, None, :]
+    eye = np.eye(3)[None]
+    return par[:, None, None] * (eye - nn) + nor[:, None, None] * nn
+
+
+def overdamped_step(
+    pos: np.ndarray,
+    a: np.ndarray,
+    force: np.ndarray,
+    torque: np.ndarray,
+    u_fluid: np.ndarray,
+    omega_fluid: np.ndarray,
+    strain: np.ndarray,
+    *,
+    mu: float,
+    kT: float,
+    dt: float,
+    normals: np.ndarray,
+    wall_gap: np.ndarray,
+    options: HydroOptions,
+    rng: np.random.Generator,
+) -> HydroStep:
+    """Advance N spheres one overdamped step (module docstring).
+
+    pos (N, 3) [m], a (N,) [m]; force, torque (N, 3) [N], [N m] (non-hydrodynamic);
+    u_fluid, omega_fluid (N, 3) [m/s], [rad/s] ambient velocity and Omega = curl U / 2 at
+    the centres; strain (N, 3, 3) [1/s] ambient rate of strain (enters at the FTS level
+    only, unused at FT); mu [Pa s], kT [J] (0: no Brownian motion), dt [s]; normals
+    (N, 3) unit normals of the nearest wall into the fluid, wall_gap (N,) centre-wall
+    distance [m] (np.inf: no wall; used with options.wall_hindrance); rng draws
+    6 N standard normals per step, in particle order (force, then torque components).
+    """
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise ValueError(f"overdamped_step: pos must have shape (N, 3), got {pos.shape}")
+    n = pos.shape[0]
+    v3 = (n, 3)
+    pos = _as("pos", pos, v3)
+    a = _as("a", a, (n,))
+    force = _as("force", force, v3)
+    torque = _as("torque", torque, v3)
+    u_fluid = _as("u_fluid", u_fluid, v3)
+    omega_fluid = _as("omega_fluid", omega_fluid, v3)
+    _as("strain", strain, (n, 3, 3))
+    normals = _as("normals", normals, v3)
+    wall_gap = _as("wall_gap", wall_gap, (n,))
+    if not (mu > 0.0 and kT >= 0.0 and dt > 0.0):
+        raise ValueError(f"overdamped_step: need mu > 0, kT >= 0, dt > 0 (got {mu}, {kT}, {dt})")
+    if not np.all(a > 0.0):
+        raise ValueError("overdamped_step: radii a must be positive")
+
+    mt0 = 1.0 / (6.0 * math.pi * mu * a)
+    mr0 = 1.0 / (8.0 * math.pi * mu * a**3)
+    drift = np.zeros(v3)
+    n_contacts = 0
+    if options.wall_hindrance:
+        if np.any(np.isnan(wall_gap)):
+            raise ValueError("overdamped_step: wall_gap has NaN values (use np.inf for no wall)")
+        norm = np.linalg.norm(normals, axis=1)
+        near = np.isfinite(wall_gap)
+        if np.any(np.abs(norm[near] - 1.0) > 1e-6):
+            raise ValueError("overdamped_step: normals must be unit vectors where wall_gap < inf")
+        wf = wall_factors(a, wall_gap)
+        n_contacts = int(np.count_nonzero(wall_gap <= a))
+        drift = (kT * mt0 * wf[:, 1])[:, None] * normals
+    else:
+        wf = np.ones((n, 5))
+        wf[:, 1] = 0.0
+
+    xi = rng.standard_normal((n, 6)) if kT > 0.0 else np.zeros((n, 6))
+    amp = math.sqrt(2.0 * kT * dt)
+
+    if not options.interactions or n == 1:
+        mt = _frame(normals, mt0 * wf[:, 2], mt0 * wf[:, 0])
+        mr = _frame(normals, mr0 * wf[:, 3], mr0 * wf[:, 4])
+        bt = _frame(normals, np.sqrt(mt0 * wf[:, 2]), np.sqrt(mt0 * wf[:, 0]))
+        br = _frame(normals, np.sqrt(mr0 * wf[:, 3]), np.sqrt(mr0 * wf[:, 4]))
+        vel = u_fluid + np.einsum("iab,ib->ia", mt, force) + drift
+        ang = omega_fluid + np.einsum("iab,ib->ia", mr, torque)
+        disp = vel * dt + amp * np.einsum("iab,ib->ia", bt, xi[:, :3])
+        rot = ang * dt + amp * np.einsum("iab,ib->ia", br, xi[:, 3:])
+        return HydroStep(disp, rot, vel, ang, 0, np.inf, n_contacts, 0,
+                         "self" if kT > 0.0 else "none")
+
+    # scaling S (N, 6, 6) relative to the free self mobility (identity without walls)
+    scale = None
+    if options.wall_hindrance:
+        scale = np.zeros((n, 6, 6))
+        scale[:, :3, :3] = _frame(normals, np.sqrt(wf[:, 2]), np.sqrt(wf[:, 0]))
+        scale[:, 3:, 3:] = _frame(normals, np.sqrt(wf[:, 3]), np.sqrt(wf[:, 4]))
+
+    method = options.sqrt_method
+    if method == "auto":
+        method = "cholesky" if n <= options.auto_n else "lanczos"
+    dense = method == "cholesky" or n <= options.dense_max_n
+    if dense:
+        m = rpy.rpy_mobility(pos, a, mu)
+        if scale is not None:
+            m4 = m.reshape(n, 6, n, 6)
+            m4 = np.einsum("iab,ibjc->iajc", scale, m4)
+            m4 = np.einsum("iajc,jdc->iajd", m4, scale)
+            m = np.ascontiguousarray(m4.reshape(6 * n, 6 * n))
+
+        def matvec(v: np.ndarray) -> np.ndarray:
+            return m @ v
+    else:
+        def matvec(v: np.ndarray) -> np.ndarray:
+            if scale is None:
+                return rpy.rpy_apply(pos, a, mu, v)
+            sv = np.einsum("iab,ib->ia", scale, v.reshape(n, 6)).reshape(-1)
+            w = rpy.rpy_apply(pos, a, mu, sv).reshape(n, 6)
+            return np.einsum("iab,ib->ia", scale, w).reshape(-1)
+
+    ft = np.concatenate([force, torque], axis=1).reshape(-1)
+    det = matvec(ft).reshape(n, 6)
+    vel = u_fluid + det[:, :3] + drift
+    ang = omega_fluid + det[:, 3:]
+    iters = 0
+    if kT > 0.0:
+        if method == "cholesky":
+            noise = cholesky_factor(m) @ xi.reshape(-1)
+        else:
+            noise, iters = lanczos_sqrt(
+                matvec, xi.reshape(-1), tol=options.lanczos_tol,
+                max_iter=options.lanczos_max_iter,
+            )
+        noise = amp * noise.reshape(n, 6)
+    else:
+        noise = np.zeros((n, 6))
+        method = "none"
+    n_ov, gmin = rpy.pair_stats(pos, a)
+    return HydroStep(
+        vel * dt + noise[:, :3], ang * dt + noise[:, 3:], vel, ang,
+        int(n_ov), float(gmin), n_contacts, iters, method,
+    )
