@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.linalg import eigh_tridiagonal
 
 
 class HydroError(ValueError):
@@ -67,8 +68,10 @@ def lanczos_sqrt(
         for _ in range(2):
             w -= v[: k + 1].T @ (v[: k + 1] @ w)
         beta[k] = float(np.linalg.norm(w))
-        t = np.diag(alpha[: k + 1]) + np.diag(beta[:k], 1) + np.diag(beta[:k], -1)
-        lam, q = np.linalg.eigh(t)
+        if k == 0:
+            lam, q = alpha[:1].copy(), np.ones((1, 1))
+        else:
+            lam, q = eigh_tridiagonal(alpha[: k + 1], beta[:k])
         if lam[0] <= 0.0:
             raise HydroError(
                 "hydrodynamics: Lanczos found a non-positive eigenvalue of the grand mobility"

@@ -24,7 +24,9 @@ class HydroOptions:
     sqrt_method    'cholesky' (dense factor, O(N^3)), 'lanczos' (Krylov square root,
                    matrix-free, O(N^2) per iteration) or 'auto' (Cholesky for
                    N <= auto_n, Lanczos above).
-    lanczos_tol    relative change of the Lanczos iterate that stops it.
+    lanczos_tol    relative change of the Lanczos iterate that stops it (on the matrix
+                   scaled by the free self mobilities, unit diagonal; measured error of
+                   the square root 0.2-1.7 x tol).
     lanczos_max_iter  iteration cap (a clear error if reached without convergence).
     auto_n         the N of the 'auto' switch (see scripts/bench_hydro.py).
     dense_max_n    largest N for which the Lanczos path builds the dense matrix

@@ -195,10 +195,15 @@ def overdamped_step(
         if method == "cholesky":
             noise = cholesky_factor(m) @ xi.reshape(-1)
         else:
+            # B = D^(1/2) (D^(-1/2) M D^(-1/2))^(1/2), D the free self mobilities: the
+            # scaled matrix is dimensionless with unit diagonal, so that the tolerance
+            # weighs translation and rotation alike (their mobilities differ by 1/a^2)
+            dscale = np.sqrt(np.repeat(np.stack([mt0, mr0], axis=1), 3, axis=1)).reshape(-1)
             noise, iters = lanczos_sqrt(
-                matvec, xi.reshape(-1), tol=options.lanczos_tol,
-                max_iter=options.lanczos_max_iter,
+                lambda v: matvec(v / dscale) / dscale, xi.reshape(-1),
+                tol=options.lanczos_tol, max_iter=options.lanczos_max_iter,
             )
+            noise = dscale * noise
         noise = amp * noise.reshape(n, 6)
     else:
         noise = np.zeros((n, 6))
