@@ -1,7 +1,7 @@
 """The Brownian factor: a matrix B with B B^T = M, applied to a standard normal vector.
 
 - ``cholesky_factor``: B = L, the lower Cholesky factor of a dense M (O(n^3) once per
-  configuration, then O(n^2) per draw);
+  configuration, then O(n^2) per draw; the symmetric root if M is singular);
 - ``lanczos_sqrt``: y = M^(1/2) z (the symmetric square root) by the Lanczos method of
   Chow & Saad (SIAM J. Sci. Comput. 36, A2, 2014): y_k = |z| V_k T_k^(1/2) e_1 in the
   Krylov space K_k(M, z), with full re-orthogonalisation, stopped when the relative
@@ -25,14 +25,24 @@ class HydroError(ValueError):
 
 
 def cholesky_factor(m: np.ndarray) -> np.ndarray:
-    """Lower Cholesky factor L (n, n) of the symmetric positive definite m (n, n)."""
+    """A factor B (n, n) with B B^T = m for the symmetric positive semi-definite m (n, n).
+
+    The lower Cholesky factor; if that fails because m is singular to round-off (two
+    coincident spheres of equal radius have identical rows, Zuk et al. 2014), the
+    symmetric square root Q diag(max(lambda, 0))^(1/2) Q^T.  A clearly negative
+    eigenvalue (below -1e-10 of the largest) is an error.
+    """
     try:
         return np.linalg.cholesky(m)
-    except np.linalg.LinAlgError as exc:
-        raise HydroError(
-            "hydrodynamics: the grand mobility is not positive definite (Cholesky failed); "
-            "check for particles with non-positive radii or NaN positions"
-        ) from exc
+    except np.linalg.LinAlgError:
+        lam, q = np.linalg.eigh(m)
+        if lam[0] < -1e-10 * lam[-1]:
+            raise HydroError(
+                "hydrodynamics: the grand mobility is not positive semi-definite "
+                f"(eigenvalue {lam[0]:.3g} of largest {lam[-1]:.3g}); check for NaN "
+                "positions or non-positive radii"
+            ) from None
+        return (q * np.sqrt(np.clip(lam, 0.0, None))) @ q.T
 
 
 def lanczos_sqrt(

@@ -37,6 +37,8 @@ import math
 import numba as nb
 import numpy as np
 
+from cfpd_foam.physics.resistance.stokes import self_resistance
+
 
 @nb.njit(cache=True)
 def _rt_overlap(r: float, ai: float, aj: float) -> float:
@@ -151,8 +153,9 @@ def _pair_block(xi, xj, ai, aj, mu, blk):
 @nb.njit(cache=True)
 def _self_block(ai, mu, blk):
     blk[:, :] = 0.0
-    mt = 1.0 / (6.0 * math.pi * mu * ai)
-    mr = 1.0 / (8.0 * math.pi * mu * ai**3)
+    beta, beta_r = self_resistance(mu, ai)
+    mt = 1.0 / beta
+    mr = 1.0 / beta_r
     for a in range(3):
         blk[a, a] = mt
         blk[3 + a, 3 + a] = mr

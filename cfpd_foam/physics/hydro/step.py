@@ -33,6 +33,7 @@ from cfpd_foam.physics.hydro import rpy
 from cfpd_foam.physics.hydro.brownian import cholesky_factor, lanczos_sqrt
 from cfpd_foam.physics.hydro.options import HydroOptions
 from cfpd_foam.physics.hydro.wall import wall_factors
+from cfpd_foam.physics.resistance.stokes import rotational_drag, stokes_drag
 
 
 @dataclass(frozen=True)
@@ -124,8 +125,8 @@ def overdamped_step(
     if not np.all(a > 0.0):
         raise ValueError("overdamped_step: radii a must be positive")
 
-    mt0 = 1.0 / (6.0 * math.pi * mu * a)
-    mr0 = 1.0 / (8.0 * math.pi * mu * a**3)
+    mt0 = 1.0 / stokes_drag(mu, a)
+    mr0 = 1.0 / rotational_drag(mu, a)
     drift = np.zeros(v3)
     n_contacts = 0
     if options.wall_hindrance:

@@ -1,0 +1,122 @@
+"""overdamped_step (cfpd_foam.physics.hydro.step): one sphere is Stokes, two spheres
+sedimenting against the exact two-sphere results, a settling cloud against point-force
+theory, and the errors a caller can make."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hydro_reference import stimson_jeffery
+
+from cfpd_foam.physics.hydro import HydroOptions, overdamped_step
+
+A, MU, KT, DT = 1.0e-6, 1.0e-3, 4.11e-21, 1.0e-3
+
+
+def _step(pos, a, force, *, torque=None, u=None, omega=None, kT=0.0, options=None, seed=0,
+          normals=None, gap=None):
+    n = pos.shape[0]
+    z3 = np.zeros((n, 3))
+    return overdamped_step(
+        pos, a, force, z3 if torque is None else torque, z3 if u is None else u,
+        z3 if omega is None else omega, np.zeros((n, 3, 3)), mu=MU, kT=kT, dt=DT,
+        normals=z3 if normals is None else normals,
+        wall_gap=np.full(n, np.inf) if gap is None else gap,
+        options=options or HydroOptions(), rng=np.random.default_rng(seed),
+    )
+
+
+def test_one_sphere_reproduces_stokes_and_the_self_path():
+    """U + F/(6 pi mu a), Omega + T/(8 pi mu a^3) exactly; with Brownian motion on, the
+    same draw as the non-interacting path (same seed, bit-identical)."""
+    pos, a = np.array([[1e-5, 2e-5, 3e-5]]), np.array([1.7 * A])
+    f, t = np.array([[1e-13, -2e-13, 3e-13]]), np.array([[2e-19, 1e-19, -1e-19]])
+    u, w = np.array([[1e-4, 2e-4, -1e-4]]), np.array([[3.0, -1.0, 0.5]])
+    s = _step(pos, a, f, torque=t, u=u, omega=w)
+    np.testing.assert_allclose(s.velocity, u + f / (6 * math.pi * MU * a[0]), rtol=1e-14)
+    np.testing.assert_allclose(s.angular_velocity, w + t / (8 * math.pi * MU * a[0] ** 3),
+                               rtol=1e-14)
+    np.testing.assert_allclose(s.displacement, s.velocity * DT, rtol=1e-14)
+    on = _step(pos, a, f, torque=t, u=u, omega=w, kT=KT, seed=5)
+    off = _step(pos, a, f, torque=t, u=u, omega=w, kT=KT, seed=5,
+                options=HydroOptions(interactions=False))
+    np.testing.assert_array_equal(on.displacement, off.displacement)
+    np.testing.assert_array_equal(on.rotation, off.rotation)
+
+
+@pytest.mark.parametrize("rho", [2.5, 3.0, 4.0, 6.0, 10.0])
+def test_two_spheres_sedimenting(rho):
+    """Two equal spheres with equal forces.  Along the line of centres the exact speed is
+    U0 / lambda (Stimson & Jeffery 1926; 1.486 U0 at r/a = 2.5); RPY gives
+    U0 (1 + 3/(2 rho) - 1/rho^3) and misses the exact series' -15/4 rho^-4 + 11/2 rho^-6
+    (Batchelor 1976): asserted |U_RPY - U_exact| / U0 <= 1.1 x 15/4 rho^-4 (0.077 at 2.5,
+    3.7e-4 at 10).  Across the line of centres the exact far-field speed is
+    U0 (1 + 3/(4 rho) + 1/(2 rho^3) - 17/16 rho^-6 + ...) (Batchelor 1976); RPY keeps the
+    first three terms exactly and misses 17/16 rho^-6 (0.0044 at 2.5)."""
+    pos = np.array([[0.0, 0, 0], [rho * A, 0, 0]])
+    a = np.full(2, A)
+    u0 = 1e-13 / (6 * math.pi * MU * A)
+    along = _step(pos, a, np.array([[1e-13, 0, 0]] * 2))
+    across = _step(pos, a, np.array([[0, 0, 1e-13]] * 2))
+    ua = along.velocity[:, 0] / u0
+    uc = across.velocity[:, 2] / u0
+    np.testing.assert_allclose(ua, 1 + 1.5 / rho - 1 / rho**3, rtol=1e-13)
+    np.testing.assert_allclose(uc, 1 + 0.75 / rho + 0.5 / rho**3, rtol=1e-13)
+    exact = 1 / stimson_jeffery(rho)
+    assert np.all(np.abs(ua - exact) <= 1.1 * 15 / 4 / rho**4)
+    assert np.all(np.abs(uc - (1 + 0.75 / rho + 0.5 / rho**3 - 17 / 16 / rho**6))
+                  <= 17 / 16 / rho**6 + 1e-13)
+    # a pair falling across its line of centres turns (the other's Stokeslet vorticity,
+    # F x (x_1 - x_2) / (8 pi mu r^3): -y for sphere 1, +y for sphere 2)
+    np.testing.assert_allclose(across.angular_velocity[:, 1] * A / u0,
+                               [-0.75 / rho**2, 0.75 / rho**2], rtol=1e-12)
+    assert along.n_overlaps == 0 and abs(along.min_gap - (rho - 2)) < 1e-12
+
+
+def test_settling_cloud_falls_faster_by_point_force_theory():
+    """N spheres uniform in a ball of radius R, each pulled by F: the mean speed is
+    U0 (1 + (6/5)(N - 1) a / R) at leading order in a/R, the Hadamard-Rybczynski speed of a
+    drop of the suspension's viscosity (Nitsche & Batchelor, J. Fluid Mech. 340, 161,
+    1997).  N = 400, R = 40 a (N a / R = 10, volume fraction 0.6 %), 4 clouds: measured
+    0.987-0.997 of the prediction (scatter 0.4 % between clouds, and the neglected
+    O(a/R, phi) terms); asserted within 2.5 %."""
+    n, r = 400, 40 * A
+    rng = np.random.default_rng(1997)
+    u0 = 1e-13 / (6 * math.pi * MU * A)
+    means = []
+    for _ in range(4):
+        p = rng.normal(size=(n, 3))
+        p *= (r * rng.uniform(0, 1, n) ** (1 / 3) / np.linalg.norm(p, axis=1))[:, None]
+        f = np.zeros((n, 3))
+        f[:, 2] = 1e-13
+        s = _step(p, np.full(n, A), f, options=HydroOptions(sqrt_method="lanczos"))
+        means.append(s.velocity[:, 2].mean() / u0 - 1)
+    want = 1.2 * (n - 1) * A / r
+    assert abs(np.mean(means) / want - 1) < 0.025, (means, want)
+
+
+def test_overlaps_are_counted_not_fatal():
+    """Coincident and overlapping spheres of equal and unequal radii: finite results (two
+    coincident equal spheres make M singular; the factor is then the symmetric root)."""
+    pos = np.array([[0.0, 0, 0], [0.0, 0, 0], [0.5 * A, 0, 0], [0.2 * A, 0.1 * A, 0]])
+    a = np.array([A, A, 0.5 * A, 2 * A])
+    s = _step(pos, a, np.ones((4, 3)) * 1e-13, kT=KT, options=HydroOptions(sqrt_method="cholesky"))
+    assert np.all(np.isfinite(s.displacement)) and np.all(np.isfinite(s.rotation))
+    assert s.n_overlaps == 6 and s.min_gap < -1
+
+
+def test_bad_input_is_a_clear_error():
+    pos, a = np.zeros((2, 3)), np.full(2, A)
+    with pytest.raises(ValueError, match="force must have shape"):
+        _step(pos, a, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="radii"):
+        _step(pos, -a, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="FTS level is not available"):
+        HydroOptions(level="FTS")
+    with pytest.raises(ValueError, match="sqrtMethod"):
+        HydroOptions(sqrt_method="svd")
+    with pytest.raises(ValueError, match="normals must be unit"):
+        _step(pos, a, np.zeros((2, 3)), options=HydroOptions(wall_hindrance=True),
+              gap=np.full(2, 2 * A))
