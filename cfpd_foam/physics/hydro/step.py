@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from cfpd_foam.physics.hydro import rpy
@@ -77,6 +78,41 @@ def _frame(normals: np.ndarray, par: np.ndarray, nor: np.ndarray) -> np.ndarray:
     nn = normals[:, :, None] * normals[:, None, :]
     eye = np.eye(3)[None]
     return par[:, None, None] * (eye - nn) + nor[:, None, None] * nn
+
+
+@nb.njit(cache=True)
+def _project(n0, n1, n2, f_par, f_nor, x0, x1, x2):
+    """(f_par (I - n n) + f_nor n n) . x for the unit normal n."""
+    c = (f_nor - f_par) * (n0 * x0 + n1 * x1 + n2 * x2)
+    return f_par * x0 + c * n0, f_par * x1 + c * n1, f_par * x2 + c * n2
+
+
+@nb.njit(cache=True)
+def _self_step(mt0, mr0, wf, normals, force, torque, u, omega, drift, xi, amp, dt):
+    """Per-particle step with the (wall-hindered) self mobility; returns vel, ang,
+    displacement, rotation (N, 3) each."""
+    n = mt0.shape[0]
+    vel = np.empty((n, 3))
+    ang = np.empty((n, 3))
+    disp = np.empty((n, 3))
+    rot = np.empty((n, 3))
+    for i in range(n):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        fn, fp, frp, frn = wf[i, 0], wf[i, 2], wf[i, 3], wf[i, 4]
+        v = _project(n0, n1, n2, mt0[i] * fp, mt0[i] * fn, force[i, 0], force[i, 1],
+                     force[i, 2])
+        w = _project(n0, n1, n2, mr0[i] * frp, mr0[i] * frn, torque[i, 0], torque[i, 1],
+                     torque[i, 2])
+        bv = _project(n0, n1, n2, math.sqrt(mt0[i] * fp), math.sqrt(mt0[i] * fn),
+                      xi[i, 0], xi[i, 1], xi[i, 2])
+        bw = _project(n0, n1, n2, math.sqrt(mr0[i] * frp), math.sqrt(mr0[i] * frn),
+                      xi[i, 3], xi[i, 4], xi[i, 5])
+        for k in range(3):
+            vel[i, k] = u[i, k] + v[k] + drift[i, k]
+            ang[i, k] = omega[i, k] + w[k]
+            disp[i, k] = vel[i, k] * dt + amp * bv[k]
+            rot[i, k] = ang[i, k] * dt + amp * bw[k]
+    return vel, ang, disp, rot
 
 
 def overdamped_step(
@@ -147,14 +183,9 @@ def overdamped_step(
     amp = math.sqrt(2.0 * kT * dt)
 
     if not options.interactions or n == 1:
-        mt = _frame(normals, mt0 * wf[:, 2], mt0 * wf[:, 0])
-        mr = _frame(normals, mr0 * wf[:, 3], mr0 * wf[:, 4])
-        bt = _frame(normals, np.sqrt(mt0 * wf[:, 2]), np.sqrt(mt0 * wf[:, 0]))
-        br = _frame(normals, np.sqrt(mr0 * wf[:, 3]), np.sqrt(mr0 * wf[:, 4]))
-        vel = u_fluid + np.einsum("iab,ib->ia", mt, force) + drift
-        ang = omega_fluid + np.einsum("iab,ib->ia", mr, torque)
-        disp = vel * dt + amp * np.einsum("iab,ib->ia", bt, xi[:, :3])
-        rot = ang * dt + amp * np.einsum("iab,ib->ia", br, xi[:, 3:])
+        vel, ang, disp, rot = _self_step(
+            mt0, mr0, wf, normals, force, torque, u_fluid, omega_fluid, drift, xi, amp, dt
+        )
         return HydroStep(disp, rot, vel, ang, 0, np.inf, n_contacts, 0,
                          "self" if kT > 0.0 else "none")
 

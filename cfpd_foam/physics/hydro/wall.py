@@ -169,16 +169,17 @@ def rotation_normal(h: float, a: float) -> tuple:
     ca = math.cosh(alpha)
     s = 0.0
     ds = 0.0
+    sk = sa  # sinh(k alpha), cosh(k alpha) by the addition formulas
+    ck = ca
     for k in range(1, 10_000_000):
         if k * alpha > 300.0:
             break
-        sk = math.sinh(k * alpha)
-        ck = math.cosh(k * alpha)
         t = (sa / sk) ** 3
         s += t
         ds += 3.0 * (sa / sk) ** 2 * (ca * sk - k * sa * ck) / (sk * sk)
-        if t < 1e-15 * s:
+        if t < 1e-13 * s:
             break
+        sk, ck = sk * ca + ck * sa, ck * ca + sk * sa
     # f = 1 / s; d alpha / dh = 1 / (a sinh alpha)
     return 1.0 / s, -ds / (s * s) / (a * sa)
 

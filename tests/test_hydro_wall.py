@@ -1,0 +1,174 @@
+"""Wall-hindered self mobility (cfpd_foam.physics.hydro.wall) and the Brownian step near
+a wall through overdamped_step: hindered MSDs, drift, and a uniform equilibrium density."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cfpd_foam.physics.hydro import HydroOptions, overdamped_step, wall
+
+A, MU, KT = 1.0e-6, 1.0e-3, 4.11e-21
+D0 = KT / (6 * math.pi * MU * A)
+HS = (1.001, 1.01, 1.05, 1.1, 1.2, 1.5, 2.0, 3.0, 5.0, 10.0)
+
+
+@pytest.mark.parametrize("ha", HS)
+def test_normal_against_brenner(ha):
+    """Bevan & Prieve's formula within 0.75 % of Brenner's exact series (summed until a
+    term is below 1e-14 of the sum; largest deviation measured 0.70 % at h/a = 1.05-1.1)."""
+    exact = wall.normal_brenner(ha * A, A)
+    f, _ = wall.normal_mobility(ha * A, A)
+    assert abs(f / exact - 1) < 7.5e-3
+
+
+def test_brenner_series_limits():
+    """Far from the wall Brenner's series tends to the reflection result
+    1 - 9/8 x + 1/2 x^3 (x = a/h; Lorentz 1907, next term O(x^4) ~ 1e-5 at h/a = 20), and
+    near contact to the lubrication limit gap/a (Cox & Brenner 1967: 1/lambda -> eps)."""
+    x = 1 / 20
+    assert abs(wall.normal_brenner(20 * A, A) - (1 - 9 / 8 * x + 0.5 * x**3)) < 2e-5
+    eps = 1e-4
+    assert abs(wall.normal_brenner((1 + eps) * A, A) / eps - 1) < 0.01
+
+
+@pytest.mark.parametrize("ha", (2.0, 3.0, 5.0, 10.0))
+def test_parallel_far_is_faxen(ha):
+    """Far from the wall the parallel mobility is Faxen's series and the rotation
+    1 - 5/16 x^3 (Goldman, Cox & Brenner 1967); rotation about the normal tends to
+    Jeffery's 1 - x^3/8 (next term O(x^6)).  The blend leaves w (f_near - f_far) with
+    w = 1 / (1 + (eps / eps_c)^4): below 1e-7 for translation (eps_c = 0.016) and
+    4e-5 for rotation (eps_c = 0.067) at h/a = 2."""
+    x = 1 / ha
+    faxen = 1 - 9 / 16 * x + x**3 / 8 - 45 / 256 * x**4 - x**5 / 16
+    assert abs(wall.parallel_mobility(ha * A, A)[0] - faxen) < 1e-6
+    assert abs(wall.rotation_parallel(ha * A, A)[0] - (1 - 5 / 16 * x**3)) < 5e-5
+    assert abs(wall.rotation_normal(ha * A, A)[0] - (1 - x**3 / 8)) < 0.3 * x**6 + 1e-12
+
+
+def test_near_contact_limits():
+    """At eps = gap/a = 1e-5 the parallel and rotational mobilities are the torque-free
+    (force-free) inversions of Goldman, Cox & Brenner's lubrication resistances, and the
+    rotation about the normal tends to 1/zeta(3) = 0.8319 (Jeffery 1915)."""
+    eps = 1e-5
+    lg = math.log(1 / eps)
+    ftt, ftr, frr = 8 / 15 * lg + 0.9588, 2 / 15 * lg + 0.2526, 2 / 5 * lg + 0.3817
+    h = (1 + eps) * A
+    assert abs(wall.parallel_mobility(h, A)[0] * (ftt - 0.75 * ftr**2 / frr) - 1) < 1e-9
+    assert abs(wall.rotation_parallel(h, A)[0] * (frr - 0.75 * ftr**2 / ftt) - 1) < 1e-9
+    assert abs(wall.rotation_normal(h, A)[0] - 1 / 1.2020569031595942) < 2e-3
+
+
+@pytest.mark.parametrize(
+    "fn", [wall.normal_mobility, wall.parallel_mobility, wall.rotation_parallel,
+           wall.rotation_normal],
+)
+def test_derivatives(fn):
+    """df/dh against central differences (step 1e-7 a: error ~1e-7 relative) at gaps
+    across the blend and far away; f in (0, 1], increasing in h."""
+    for ha in (1.001, 1.01, 1.016, 1.07, 1.2, 2.0, 5.0):
+        h, dh = ha * A, 1e-7 * A
+        f, d = fn(h, A)
+        fd = (fn(h + dh, A)[0] - fn(h - dh, A)[0]) / (2 * dh)
+        assert 0 < f <= 1 and d > 0
+        assert abs(d - fd) < 1e-6 * abs(fd) + 1e-9 / A
+    assert fn(math.inf, A) == (1.0, 0.0)
+
+
+def _walkers(z, kT, dt, seed, wall_on=True):
+    n = z.shape[0]
+    pos = np.zeros((n, 3))
+    pos[:, 2] = z
+    z3 = np.zeros((n, 3))
+    normals = np.zeros((n, 3))
+    normals[:, 2] = 1.0
+    return overdamped_step(
+        pos, np.full(n, A), z3, z3, z3, z3, np.zeros((n, 3, 3)), mu=MU, kT=kT, dt=dt,
+        normals=normals, wall_gap=z.copy(),
+        options=HydroOptions(interactions=False, wall_hindrance=wall_on),
+        rng=np.random.default_rng(seed),
+    )
+
+
+@pytest.mark.parametrize("ha", (1.1, 1.5, 3.0))
+def test_hindered_msd_and_drift(ha):
+    """One step of 40 000 independent spheres at height h: <dx^2>, <dy^2> = 2 D0 f_par dt,
+    <dz'^2> = 2 D0 f_n dt (dz' = dz - <dz>), <dz> = D0 df_n/dh dt (the drift kT dmu/dh).
+    Variance estimates have relative error sqrt(2/n) = 0.7 %: asserted within 3 %; the
+    mean drift within 4 standard errors."""
+    n, dt = 40000, 1e-4
+    z = np.full(n, ha * A)
+    s = _walkers(z, KT, dt, seed=int(ha * 10))
+    fn, dfn = wall.normal_mobility(ha * A, A)
+    fp, _ = wall.parallel_mobility(ha * A, A)
+    d = s.displacement
+    for k in (0, 1):
+        assert abs(np.mean(d[:, k] ** 2) / (2 * D0 * fp * dt) - 1) < 0.03
+    assert abs(np.var(d[:, 2]) / (2 * D0 * fn * dt) - 1) < 0.03
+    se = math.sqrt(2 * D0 * fn * dt / n)
+    assert abs(np.mean(d[:, 2]) - D0 * dfn * dt) < 4 * se
+    assert s.method == "self" and s.n_wall_contacts == 0
+
+
+def _density(drift: bool):
+    """10 000 spheres uniform in a <= z <= 2 a above a wall, reflected at both ends, 400
+    steps with rms free step 0.03 a: histogram of z in 20 bins."""
+    n, lo, hi = 10000, A, 2 * A
+    dt = (0.03 * A) ** 2 / (2 * D0)
+    rng = np.random.default_rng(11)
+    z = rng.uniform(lo, hi, n)
+    for k in range(400):
+        s = _walkers(z, KT, dt, seed=1000 + k)
+        dz = s.displacement[:, 2]
+        if not drift:
+            dz = dz - s.velocity[:, 2] * dt
+        z = z + dz
+        z = np.where(z < lo, 2 * lo - z, z)
+        z = np.where(z > hi, 2 * hi - z, z)
+    counts, _ = np.histogram(z, bins=20, range=(lo, hi))
+    return counts, n / 20
+
+
+def test_uniform_density_near_wall():
+    """With the drift kT dmu_n/dh n the equilibrium density stays uniform: chi^2 of 20
+    bins (19 degrees of freedom, p = 1e-3 at 43.8) below 43.8.  Without it (the same steps
+    minus the drift), particles pile up at the wall (Ito's spurious accumulation) and
+    chi^2 is far above (the test can tell the difference).  400 steps cover 4 relaxation
+    times (0.1 a)^2 / D_n of the first bins (D_n = 0.09 D0 at h/a = 1.1)."""
+    counts, want = _density(drift=True)
+    chi2 = float(np.sum((counts - want) ** 2 / want))
+    assert chi2 < 43.8, (chi2, counts)
+    bad, _ = _density(drift=False)
+    chi2_bad = float(np.sum((bad - want) ** 2 / want))
+    assert chi2_bad > 200.0 and bad[0] > 1.2 * want, (chi2_bad, bad)
+
+
+@pytest.mark.parametrize("interactions", [False, True])
+def test_settling_toward_wall_slows_as_brenner(interactions):
+    """A sphere pulled toward the wall (force -F n) moves at F/(6 pi mu a) / lambda(h),
+    within the formula's 0.75 % of Brenner's series; with interactions on, a partner
+    10^3 a away adds 3/(2 x 10^3) x its own hindrance (asserted within 0.2 %), and the
+    self blocks of the scaled grand mobility are the hindered ones."""
+    hs = np.array([1.05, 1.2, 2.0, 4.0]) * A
+    n = hs.shape[0]
+    pos = np.zeros((n, 3))
+    pos[:, 0] = np.arange(n) * 1e3 * A
+    pos[:, 2] = hs
+    normals = np.zeros((n, 3))
+    normals[:, 2] = 1.0
+    force = np.zeros((n, 3))
+    force[:, 2] = -1e-13
+    z3 = np.zeros((n, 3))
+    s = overdamped_step(
+        pos, np.full(n, A), force, z3, z3, z3, np.zeros((n, 3, 3)), mu=MU, kT=0.0, dt=1e-3,
+        normals=normals, wall_gap=hs,
+        options=HydroOptions(interactions=interactions, wall_hindrance=True),
+        rng=np.random.default_rng(0),
+    )
+    u0 = 1e-13 / (6 * math.pi * MU * A)
+    for i, h in enumerate(hs):
+        exact = wall.normal_brenner(h, A)
+        tol = 7.5e-3 + (2e-3 if interactions else 0.0)
+        assert abs(-s.velocity[i, 2] / u0 / exact - 1) < tol
