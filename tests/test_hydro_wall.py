@@ -148,13 +148,13 @@ def test_uniform_density_near_wall():
 @pytest.mark.parametrize("interactions", [False, True])
 def test_settling_toward_wall_slows_as_brenner(interactions):
     """A sphere pulled toward the wall (force -F n) moves at F/(6 pi mu a) / lambda(h),
-    within the formula's 0.75 % of Brenner's series; with interactions on, a partner
-    10^3 a away adds 3/(2 x 10^3) x its own hindrance (asserted within 0.2 %), and the
-    self blocks of the scaled grand mobility are the hindered ones."""
+    within the formula's 0.75 % of Brenner's series; with interactions on (partners
+    10^5 a apart, adding < 3/4 x 10^-5 x sqrt(f_j / f_i) x 1.8 < 1e-4), the self blocks
+    of the scaled grand mobility are the hindered ones."""
     hs = np.array([1.05, 1.2, 2.0, 4.0]) * A
     n = hs.shape[0]
     pos = np.zeros((n, 3))
-    pos[:, 0] = np.arange(n) * 1e3 * A
+    pos[:, 0] = np.arange(n) * 1e5 * A
     pos[:, 2] = hs
     normals = np.zeros((n, 3))
     normals[:, 2] = 1.0
@@ -170,5 +170,5 @@ def test_settling_toward_wall_slows_as_brenner(interactions):
     u0 = 1e-13 / (6 * math.pi * MU * A)
     for i, h in enumerate(hs):
         exact = wall.normal_brenner(h, A)
-        tol = 7.5e-3 + (2e-3 if interactions else 0.0)
+        tol = 7.5e-3 + (1e-4 if interactions else 0.0)
         assert abs(-s.velocity[i, 2] / u0 / exact - 1) < tol
