@@ -38,13 +38,12 @@ def test_brenner_series_limits():
 def test_parallel_far_is_faxen(ha):
     """Far from the wall the parallel mobility is Faxen's series and the rotation
     1 - 5/16 x^3 (Goldman, Cox & Brenner 1967); rotation about the normal tends to
-    Jeffery's 1 - x^3/8 (next term O(x^6)).  The blend leaves w (f_near - f_far) with
-    w = 1 / (1 + (eps / eps_c)^4): below 1e-7 for translation (eps_c = 0.016) and
-    4e-5 for rotation (eps_c = 0.067) at h/a = 2."""
+    Jeffery's 1 - x^3/8 (next term O(x^6)).  Above gap 3 eps_c (0.05, 0.2 a) the
+    far forms are used alone: equal to round-off."""
     x = 1 / ha
     faxen = 1 - 9 / 16 * x + x**3 / 8 - 45 / 256 * x**4 - x**5 / 16
-    assert abs(wall.parallel_mobility(ha * A, A)[0] - faxen) < 1e-6
-    assert abs(wall.rotation_parallel(ha * A, A)[0] - (1 - 5 / 16 * x**3)) < 5e-5
+    assert abs(wall.parallel_mobility(ha * A, A)[0] - faxen) < 1e-15
+    assert abs(wall.rotation_parallel(ha * A, A)[0] - (1 - 5 / 16 * x**3)) < 1e-15
     assert abs(wall.rotation_normal(ha * A, A)[0] - (1 - x**3 / 8)) < 0.3 * x**6 + 1e-12
 
 
@@ -68,7 +67,7 @@ def test_near_contact_limits():
 def test_derivatives(fn):
     """df/dh against central differences (step 1e-7 a: error ~1e-7 relative) at gaps
     across the blend and far away; f in (0, 1], increasing in h."""
-    for ha in (1.001, 1.01, 1.016, 1.07, 1.2, 2.0, 5.0):
+    for ha in (1.001, 1.006, 1.01, 1.016, 1.03, 1.07, 1.1, 1.2, 2.0, 5.0):
         h, dh = ha * A, 1e-7 * A
         f, d = fn(h, A)
         fd = (fn(h + dh, A)[0] - fn(h - dh, A)[0]) / (2 * dh)

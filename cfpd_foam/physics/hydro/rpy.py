@@ -117,11 +117,12 @@ def _pair_block(xi, xj, ai, aj, mu, blk):
     rz = xi[2] - xj[2]
     r = math.sqrt(rx * rx + ry * ry + rz * rz)
     att, btt, arr, brr, g_rt, g_tr = pair_scalars(r, ai, aj, mu)
-    e = np.zeros(3)
+    e0 = e1 = e2 = 0.0
     if r > 0.0:
-        e[0] = rx / r
-        e[1] = ry / r
-        e[2] = rz / r
+        e0 = rx / r
+        e1 = ry / r
+        e2 = rz / r
+    e = (e0, e1, e2)
     for a in range(3):
         for b in range(3):
             ee = e[a] * e[b]
@@ -131,22 +132,22 @@ def _pair_block(xi, xj, ai, aj, mu, blk):
         blk[3 + a, 3 + a] += arr
     # eps_abc e_c: [[0, e2, -e1], [-e2, 0, e0], [e1, -e0, 0]]
     blk[0, 3] = 0.0
-    blk[0, 4] = g_tr * e[2]
-    blk[0, 5] = -g_tr * e[1]
-    blk[1, 3] = -g_tr * e[2]
+    blk[0, 4] = g_tr * e2
+    blk[0, 5] = -g_tr * e1
+    blk[1, 3] = -g_tr * e2
     blk[1, 4] = 0.0
-    blk[1, 5] = g_tr * e[0]
-    blk[2, 3] = g_tr * e[1]
-    blk[2, 4] = -g_tr * e[0]
+    blk[1, 5] = g_tr * e0
+    blk[2, 3] = g_tr * e1
+    blk[2, 4] = -g_tr * e0
     blk[2, 5] = 0.0
     blk[3, 0] = 0.0
-    blk[3, 1] = g_rt * e[2]
-    blk[3, 2] = -g_rt * e[1]
-    blk[4, 0] = -g_rt * e[2]
+    blk[3, 1] = g_rt * e2
+    blk[3, 2] = -g_rt * e1
+    blk[4, 0] = -g_rt * e2
     blk[4, 1] = 0.0
-    blk[4, 2] = g_rt * e[0]
-    blk[5, 0] = g_rt * e[1]
-    blk[5, 1] = -g_rt * e[0]
+    blk[4, 2] = g_rt * e0
+    blk[5, 0] = g_rt * e1
+    blk[5, 1] = -g_rt * e0
     blk[5, 2] = 0.0
 
 

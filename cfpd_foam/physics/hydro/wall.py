@@ -16,9 +16,10 @@ They are ``numba.njit`` scalar functions so that per-particle kernels can call t
       f_tt = 8/15 L + 0.9588, f_tr = 2/15 L + 0.2526, f_rr = 2/5 L + 0.3817,
       L = ln(1/eps), in units 6 pi mu a, 6 pi mu a^2 and 8 pi mu a^3,
   inverted for the torque-free (force-free) mobility, f = 1 / (f_tt - 3/4 f_tr^2 / f_rr)
-  (rotation: f = 1 / (f_rr - 3/4 f_tr^2 / f_tt)).  The two are blended with the weight
-  w = 1 / (1 + (eps / eps_c)^4) around the gap eps_c where they cross, so that f and
-  df/dh are smooth; the blend is accurate to a few per cent at the crossing.
+  (rotation: f = 1 / (f_rr - 3/4 f_tr^2 / f_tt)).  The two are blended by a C^2
+  smoothstep in ln(eps) over eps_c / 3 < eps < 3 eps_c around the gap eps_c where they
+  cross (eps_c = 0.0164 translation, 0.0668 rotation), so that f and df/dh are smooth;
+  outside that band each form is used alone (far particles cost a polynomial only).
 - rotation about the wall normal: Jeffery's exact series (Proc. London Math. Soc. 14,
   327, 1915), 1/f = sinh^3(alpha) sum_{k>=1} csch^3(k alpha), cosh(alpha) = h/a.
 
@@ -34,6 +35,8 @@ import numpy as np
 
 # contact clamp: gaps below EPS_MIN * a are evaluated at EPS_MIN * a
 EPS_MIN = 1e-6
+# half-width (as a factor) of the blending band around the crossing gap
+BLEND = 3.0
 # gaps eps where the far-field and lubrication forms are equal (root of their difference)
 _EPS_C_PAR = 0.016438
 _EPS_C_ROT = 0.066806
@@ -87,11 +90,22 @@ def _lubrication(eps: float) -> tuple:
 
 
 @nb.njit(cache=True)
-def _blend(eps, eps_c, f_far, df_far, f_near, df_near):
-    """w f_near + (1 - w) f_far with w = 1 / (1 + (eps/eps_c)^4); derivatives in eps."""
-    q = (eps / eps_c) ** 4
-    w = 1.0 / (1.0 + q)
-    dw = -4.0 * q / (eps * (1.0 + q) ** 2)
+def _weight(eps, eps_c):
+    """Lubrication weight w and dw/d eps: 1 below eps_c / BLEND, 0 above eps_c * BLEND,
+    a C^2 smoothstep in ln(eps) between."""
+    if eps <= eps_c / BLEND:
+        return 1.0, 0.0
+    if eps >= eps_c * BLEND:
+        return 0.0, 0.0
+    x = 0.5 * (math.log(eps / eps_c) / math.log(BLEND) + 1.0)
+    w = 1.0 - x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+    dwdx = -30.0 * x * x * (1.0 - x) * (1.0 - x)
+    return w, dwdx * 0.5 / (math.log(BLEND) * eps)
+
+
+@nb.njit(cache=True)
+def _blend(eps, w, dw, f_far, df_far, f_near, df_near):
+    """w f_near + (1 - w) f_far and its derivative in eps."""
     f = w * f_near + (1.0 - w) * f_far
     df = w * df_near + (1.0 - w) * df_far + dw * (f_near - f_far)
     return f, df
@@ -101,8 +115,9 @@ def _blend(eps, eps_c, f_far, df_far, f_near, df_near):
 def parallel_far(h: float, a: float) -> tuple:
     """(f, df/dh) of Faxen's series for translation parallel to the wall."""
     x = a / h
-    f = 1.0 - 9.0 / 16.0 * x + x**3 / 8.0 - 45.0 / 256.0 * x**4 - x**5 / 16.0
-    dfdx = -9.0 / 16.0 + 3.0 * x * x / 8.0 - 45.0 / 64.0 * x**3 - 5.0 * x**4 / 16.0
+    x2 = x * x
+    f = 1.0 - 9.0 / 16.0 * x + x2 * x * (1.0 / 8.0 - 45.0 / 256.0 * x - x2 / 16.0)
+    dfdx = -9.0 / 16.0 + x2 * (3.0 / 8.0 - 45.0 / 64.0 * x - 5.0 * x2 / 16.0)
     return f, dfdx * (-x / h)
 
 
@@ -119,7 +134,8 @@ def parallel_near(eps: float) -> tuple:
 def rotation_parallel_far(h: float, a: float) -> tuple:
     """(f, df/dh) of the far-field rotation about an axis parallel to the wall."""
     x = a / h
-    return 1.0 - 5.0 / 16.0 * x**3, -15.0 / 16.0 * x * x * (-x / h)
+    x3 = x * x * x
+    return 1.0 - 5.0 / 16.0 * x3, 15.0 / 16.0 * x3 / h
 
 
 @nb.njit(cache=True)
@@ -138,10 +154,15 @@ def parallel_mobility(h: float, a: float) -> tuple:
     if not h < math.inf:
         return 1.0, 0.0
     eps = max(h / a - 1.0, EPS_MIN)
-    hh = a * (1.0 + eps)
-    f_far, df_far = parallel_far(hh, a)
+    w, dw = _weight(eps, _EPS_C_PAR)
+    if w == 0.0:
+        return parallel_far(h, a)
+    f_far, df_far = parallel_far(a * (1.0 + eps), a)
+    if w == 1.0:
+        f_near, df_near = parallel_near(eps)
+        return f_near, df_near / a
     f_near, df_near = parallel_near(eps)
-    f, df = _blend(eps, _EPS_C_PAR, f_far, df_far * a, f_near, df_near)
+    f, df = _blend(eps, w, dw, f_far, df_far * a, f_near, df_near)
     return f, df / a
 
 
@@ -151,10 +172,15 @@ def rotation_parallel(h: float, a: float) -> tuple:
     if not h < math.inf:
         return 1.0, 0.0
     eps = max(h / a - 1.0, EPS_MIN)
-    hh = a * (1.0 + eps)
-    f_far, df_far = rotation_parallel_far(hh, a)
+    w, dw = _weight(eps, _EPS_C_ROT)
+    if w == 0.0:
+        return rotation_parallel_far(h, a)
+    f_far, df_far = rotation_parallel_far(a * (1.0 + eps), a)
+    if w == 1.0:
+        f_near, df_near = rotation_parallel_near(eps)
+        return f_near, df_near / a
     f_near, df_near = rotation_parallel_near(eps)
-    f, df = _blend(eps, _EPS_C_ROT, f_far, df_far * a, f_near, df_near)
+    f, df = _blend(eps, w, dw, f_far, df_far * a, f_near, df_near)
     return f, df / a
 
 

@@ -1,0 +1,159 @@
+"""Many-body hydrodynamics: seconds per Brownian FT step and peak memory against N.
+
+    .venv/bin/python scripts/bench_hydro.py [--n 10 100 1000 3000] [--reps 3]
+        [--methods cholesky lanczos] [--cholesky-max-n 1000] [--out bench_out/bench_hydro.json]
+
+Each (N, method) runs in its own process (so that its peak resident memory is its own):
+spheres of radius a = 1 um at volume fraction 5 % in a ball, water at 293 K, dt = 1 ms,
+interactions on, no walls, one BLAS thread; one warm-up step (compilation, caches), then
+the median wall time of ``--reps`` calls of ``overdamped_step``.  The Lanczos path uses
+the dense matrix up to ``HydroOptions.dense_max_n`` and the matrix-free product above
+it.  Prints a table and writes JSON, with the N where Lanczos becomes faster than
+Cholesky.  The wall functions' cost per particle (normal + parallel mobility, what the
+fused kernel would call) is measured against a loop that only reads the gap.  No timing
+is asserted anywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+A, MU, KT, DT = 1.0e-6, 1.0e-3, 4.05e-21, 1.0e-3
+
+
+def _cloud(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    r = A * (n / 0.05) ** (1 / 3)
+    p = rng.normal(size=(n, 3))
+    p *= (r * rng.uniform(0, 1, n) ** (1 / 3) / np.linalg.norm(p, axis=1))[:, None]
+    return p, np.full(n, A)
+
+
+def child(n: int, method: str, reps: int) -> dict:
+    """One (N, method) measurement in this process."""
+    from cfpd_foam.physics.hydro import HydroOptions, overdamped_step
+
+    rng = np.random.default_rng(n)
+    pos, a = _cloud(n, rng)
+    z3 = np.zeros((n, 3))
+    force = np.zeros((n, 3))
+    force[:, 2] = -1e-14
+    opts = HydroOptions(sqrt_method=method)
+    times, iters = [], 0
+    for k in range(reps + 1):
+        t0 = time.perf_counter()
+        s = overdamped_step(
+            pos, a, force, z3, z3, z3, np.zeros((n, 3, 3)), mu=MU, kT=KT, dt=DT,
+            normals=z3, wall_gap=np.full(n, np.inf), options=opts, rng=rng,
+        )
+        if k:
+            times.append(time.perf_counter() - t0)
+        iters = s.lanczos_iterations
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {"n": n, "method": method, "s_per_step": statistics.median(times),
+            "lanczos_iterations": iters, "peak_rss_mb": rss,
+            "matrix_free": method == "lanczos" and n > opts.dense_max_n}
+
+
+def wall_cost(n: int = 100_000, reps: int = 20) -> dict:
+    """ns per particle of normal_mobility + parallel_mobility in a numba loop, against the
+    same loop reading the gap only."""
+    import numba as nb
+
+    from cfpd_foam.physics.hydro.wall import normal_mobility, parallel_mobility
+
+    @nb.njit
+    def with_wall(h, a, out):
+        for i in range(h.shape[0]):
+            fn, dfn = normal_mobility(h[i], a[i])
+            fp, _ = parallel_mobility(h[i], a[i])
+            out[i] = fn + fp + dfn * a[i]
+
+    @nb.njit
+    def without(h, a, out):
+        for i in range(h.shape[0]):
+            out[i] = h[i] / a[i]
+
+    rng = np.random.default_rng(0)
+    a = np.full(n, A)
+    h = A * (1.0 + rng.exponential(2.0, n))
+    out = np.empty(n)
+    res = {}
+    for name, fn in (("with_wall", with_wall), ("gap_only", without)):
+        fn(h, a, out)
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn(h, a, out)
+            ts.append(time.perf_counter() - t0)
+        res[name + "_ns_per_particle"] = 1e9 * statistics.median(ts) / n
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[10, 100, 1000, 3000])
+    ap.add_argument("--methods", nargs="+", default=["cholesky", "lanczos"])
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--cholesky-max-n", type=int, default=1000,
+                    help="skip Cholesky above this N (6N x 6N dense factor)")
+    ap.add_argument("--out", default="bench_out/bench_hydro.json")
+    ap.add_argument("--child", nargs=3, metavar=("N", "METHOD", "REPS"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(int(args.child[0]), args.child[1], int(args.child[2]))))
+        return 0
+    # one BLAS thread: the dense kernels are then timed for what they cost, not for
+    # threads contending on a shared machine
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    rows = []
+    for n in args.n:
+        for m in args.methods:
+            if m == "cholesky" and n > args.cholesky_max_n:
+                why = f"N > --cholesky-max-n {args.cholesky_max_n}"
+                rows.append({"n": n, "method": m, "skipped": why})
+                continue
+            p = subprocess.run([sys.executable, __file__, "--child", str(n), m, str(args.reps)],
+                               capture_output=True, text=True, check=True, env=env)
+            rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
+            r = rows[-1]
+            print(f"N={n:5d} {m:9s} {r['s_per_step']:9.4f} s/step  {r['peak_rss_mb']:8.1f} MB"
+                  f"  lanczos iterations {r['lanczos_iterations']}", flush=True)
+    wins = None
+    for n in args.n:
+        c = [r for r in rows if r["n"] == n and r["method"] == "cholesky" and "s_per_step" in r]
+        la = [r for r in rows if r["n"] == n and r["method"] == "lanczos" and "s_per_step" in r]
+        if c and la and la[0]["s_per_step"] < c[0]["s_per_step"] and wins is None:
+            wins = n
+    wc = wall_cost()
+    print("\n| N | method | s/step | peak RSS MB | Lanczos iterations |\n|---|---|---|---|---|")
+    for r in rows:
+        if "skipped" in r:
+            print(f"| {r['n']} | {r['method']} | skipped ({r['skipped']}) | | |")
+        else:
+            mf = " (matrix-free)" if r["matrix_free"] else ""
+            print(f"| {r['n']} | {r['method']}{mf} | {r['s_per_step']:.4g} | "
+                  f"{r['peak_rss_mb']:.0f} | {r['lanczos_iterations']} |")
+    print(f"\nLanczos faster than Cholesky from N = {wins} (of the N measured)")
+    print(f"wall functions: {wc['with_wall_ns_per_particle']:.1f} ns/particle "
+          f"(gap only {wc['gap_only_ns_per_particle']:.1f} ns)")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"machine": platform.platform(), "rows": rows,
+                               "lanczos_wins_from_n": wins, "wall_cost": wc}, indent=1))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
