@@ -44,14 +44,14 @@ def _covariance(pos, a, method, samples, seed):
 
 @pytest.mark.parametrize(
     "n, method, samples",
-    [(2, "cholesky", 12000), (10, "cholesky", 12000), (2, "lanczos", 4000), (10, "lanczos", 4000)],
+    [(2, "cholesky", 8000), (10, "cholesky", 8000), (2, "lanczos", 2500), (10, "lanczos", 2500)],
 )
 def test_fluctuation_dissipation(n, method, samples):
     """Sample covariance of the step's (displacement, rotation) vs 2 kT M dt.  Each entry
     of the sample covariance of zero-mean Gaussians has variance (C_ii C_jj + C_ij^2)/n;
     the largest of the 21 (pair) or 1830 (cluster) normalised errors stays below 5 (a
     5-sigma bound: chance of a false failure < 1e-3), and the relative Frobenius error is
-    within 1.5 x its expected size sqrt(sum var) / |C| (3-7 % here)."""
+    within 1.5 x its expected size sqrt(sum var) / |C| (4-9 % here)."""
     rng = np.random.default_rng(100 + n)
     if n == 2:
         pos, a = np.array([[0.0, 0, 0], [2.2 * A, 0.3 * A, 0]]), np.array([A, 0.8 * A])

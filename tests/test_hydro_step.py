@@ -120,3 +120,72 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="normals must be unit"):
         _step(pos, a, np.zeros((2, 3)), options=HydroOptions(wall_hindrance=True),
               gap=np.full(2, 2 * A))
+
+
+def _near_wall(n, seed):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 4 * A, (n, 3))
+    gap = A * rng.uniform(1.02, 2.5, n)
+    pos[:, 2] = gap
+    normals = np.zeros((n, 3))
+    normals[:, 2] = 1.0
+    return pos, gap, normals
+
+
+def _response(pos, gap, normals, opts):
+    """The mobility the step uses, column by column: velocities for unit forces/torques."""
+    n = pos.shape[0]
+    m = np.empty((6 * n, 6 * n))
+    for k in range(6 * n):
+        ft = np.zeros(6 * n)
+        ft[k] = 1.0
+        ft = ft.reshape(n, 6)
+        s = _step(pos, np.full(n, A), ft[:, :3], torque=ft[:, 3:], options=opts,
+                  normals=normals, gap=gap)
+        drift = _step(pos, np.full(n, A), np.zeros((n, 3)), options=opts, normals=normals,
+                      gap=gap)
+        m[:, k] = np.concatenate([s.velocity - drift.velocity,
+                                  s.angular_velocity - drift.angular_velocity], 1).reshape(-1)
+    return m
+
+
+def test_walls_with_interactions_dense_and_matrix_free_agree():
+    """Near a wall with interactions on, the dense and the matrix-free (Lanczos) paths give
+    the same deterministic velocities (to round-off), and the mobility they apply is
+    symmetric with the hindered self blocks."""
+    pos, gap, normals = _near_wall(5, 1)
+    dense = HydroOptions(wall_hindrance=True, sqrt_method="cholesky")
+    free = HydroOptions(wall_hindrance=True, sqrt_method="lanczos", dense_max_n=1)
+    m = _response(pos, gap, normals, dense)
+    np.testing.assert_allclose(m, _response(pos, gap, normals, free), rtol=1e-10,
+                               atol=1e-12 * np.abs(m).max())
+    np.testing.assert_allclose(m, m.T, rtol=1e-10, atol=1e-12 * np.abs(m).max())
+    from cfpd_foam.physics.hydro.wall import normal_mobility, parallel_mobility
+    for i in range(5):
+        mt0 = 1 / (6 * math.pi * MU * A)
+        assert abs(m[6 * i + 2, 6 * i + 2] / mt0 - normal_mobility(gap[i], A)[0]) < 1e-12
+        assert abs(m[6 * i, 6 * i] / mt0 - parallel_mobility(gap[i], A)[0]) < 1e-12
+
+
+@pytest.mark.parametrize("method", ["cholesky", "lanczos"])
+def test_walls_with_interactions_fluctuation_dissipation(method):
+    """The Brownian part of the step near a wall (displacement minus velocity dt) has the
+    covariance 2 kT M' dt of the mobility M' the same step applies to forces (measured
+    column by column): 3 spheres, 2000 samples, each entry within 5 sigma (see
+    test_hydro_brownian for the variance of a sample covariance)."""
+    n, samples = 3, 2000
+    pos, gap, normals = _near_wall(n, 2)
+    opts = HydroOptions(wall_hindrance=True, sqrt_method=method)
+    want = 2 * KT * DT * _response(pos, gap, normals, opts)
+    rng = np.random.default_rng(9)
+    z3 = np.zeros((n, 3))
+    out = np.empty((samples, 6 * n))
+    for k in range(samples):
+        s = overdamped_step(pos, np.full(n, A), z3, z3, z3, z3, np.zeros((n, 3, 3)), mu=MU,
+                            kT=KT, dt=DT, normals=normals, wall_gap=gap, options=opts, rng=rng)
+        out[k] = np.concatenate([s.displacement - s.velocity * DT,
+                                 s.rotation - s.angular_velocity * DT], 1).reshape(-1)
+    got = out.T @ out / samples
+    d = np.sqrt(np.diag(want))
+    z = (got - want) / np.sqrt((np.outer(d**2, d**2) + want**2) / samples)
+    assert np.max(np.abs(z)) < 5.0

@@ -5,8 +5,8 @@
 - ``lanczos_sqrt``: y = M^(1/2) z (the symmetric square root) by the Lanczos method of
   Chow & Saad (SIAM J. Sci. Comput. 36, A2, 2014): y_k = |z| V_k T_k^(1/2) e_1 in the
   Krylov space K_k(M, z), with full re-orthogonalisation, stopped when the relative
-  change |y_k - y_(k-1)| / |y_k| falls below ``tol``.  It needs only products M . v
-  (matrix-free for large N).
+  change |y_k - y_(k-2)| / |y_k| falls below ``tol`` (checked every second step).  It
+  needs only products M . v (matrix-free for large N).
 
 Both give displacements with the covariance M (the Cholesky draw exactly, the Lanczos
 draw to the stated tolerance); they are different factors B, so the draws differ.
@@ -54,7 +54,7 @@ def lanczos_sqrt(
 ) -> tuple[np.ndarray, int]:
     """M^(1/2) z by Lanczos (Chow & Saad 2014); matvec(v) = M v for v (n,).
 
-    Returns (y (n,), iterations).  Stops when |y_k - y_(k-1)| <= tol |y_k|; raises
+    Returns (y (n,), iterations).  Stops when |y_k - y_(k-2)| <= tol |y_k|; raises
     ``HydroError`` if that does not happen within max_iter iterations.
     """
     z = np.asarray(z, dtype=np.float64)
@@ -78,23 +78,25 @@ def lanczos_sqrt(
         for _ in range(2):
             w -= v[: k + 1].T @ (v[: k + 1] @ w)
         beta[k] = float(np.linalg.norm(w))
-        if k == 0:
-            lam, q = alpha[:1].copy(), np.ones((1, 1))
-        else:
-            lam, q = eigh_tridiagonal(alpha[: k + 1], beta[:k])
-        if lam[0] <= 0.0:
-            raise HydroError(
-                "hydrodynamics: Lanczos found a non-positive eigenvalue of the grand mobility"
-            )
-        coef = q @ (np.sqrt(lam) * q[0])
-        y = znorm * (v[: k + 1].T @ coef)
-        converged = beta[k] <= 1e-14 * abs(alpha[k]) or k + 1 == n
-        if y_old is not None:
-            change = np.linalg.norm(y - y_old) / np.linalg.norm(y)
-            converged = converged or change <= tol
-        if converged:
-            return y, k + 1
-        y_old = y
+        exhausted = beta[k] <= 1e-14 * abs(alpha[k]) or k + 1 == n
+        # the iterate is formed every second step (each costs an eigen-decomposition of
+        # T_k); the change is then measured over two steps, a stricter test
+        if k % 2 == 1 or exhausted or k + 1 == kmax:
+            if k == 0:
+                lam, q = alpha[:1].copy(), np.ones((1, 1))
+            else:
+                lam, q = eigh_tridiagonal(alpha[: k + 1], beta[:k])
+            if lam[0] <= 0.0:
+                raise HydroError(
+                    "hydrodynamics: Lanczos found a non-positive eigenvalue of the grand "
+                    "mobility"
+                )
+            y = znorm * (v[: k + 1].T @ (q @ (np.sqrt(lam) * q[0])))
+            if exhausted or (
+                y_old is not None and np.linalg.norm(y - y_old) <= tol * np.linalg.norm(y)
+            ):
+                return y, k + 1
+            y_old = y
         v[k + 1] = w / beta[k]
     raise HydroError(
         f"hydrodynamics: the Lanczos square root did not reach lanczosTol {tol} in "

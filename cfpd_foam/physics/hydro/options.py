@@ -25,7 +25,7 @@ class HydroOptions:
                    matrix-free, O(N^2) per iteration) or 'auto' (Cholesky for
                    N <= auto_n, Lanczos above).
     lanczos_tol    relative change of the Lanczos iterate that stops it (on the matrix
-                   scaled by the free self mobilities, unit diagonal; measured error of
+                   scaled to unit diagonal by the self mobilities; measured error of
                    the square root 0.2-1.7 x tol).
     lanczos_max_iter  iteration cap (a clear error if reached without convergence).
     auto_n         the N of the 'auto' switch (see scripts/bench_hydro.py).

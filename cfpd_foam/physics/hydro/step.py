@@ -227,10 +227,14 @@ def overdamped_step(
         if method == "cholesky":
             noise = cholesky_factor(m) @ xi.reshape(-1)
         else:
-            # B = D^(1/2) (D^(-1/2) M D^(-1/2))^(1/2), D the free self mobilities: the
-            # scaled matrix is dimensionless with unit diagonal, so that the tolerance
-            # weighs translation and rotation alike (their mobilities differ by 1/a^2)
-            dscale = np.sqrt(np.repeat(np.stack([mt0, mr0], axis=1), 3, axis=1)).reshape(-1)
+            # B = D^(1/2) (D^(-1/2) M D^(-1/2))^(1/2), D the diagonal of M (the hindered
+            # self mobilities): the scaled matrix is dimensionless with unit diagonal, so
+            # that the tolerance weighs translation and rotation alike (their mobilities
+            # differ by 1/a^2) and particles near a wall converge as fast as free ones
+            n2 = normals * normals
+            dt_ = mt0[:, None] * (wf[:, 2:3] * (1.0 - n2) + wf[:, 0:1] * n2)
+            dr_ = mr0[:, None] * (wf[:, 3:4] * (1.0 - n2) + wf[:, 4:5] * n2)
+            dscale = np.sqrt(np.concatenate([dt_, dr_], axis=1)).reshape(-1)
             noise, iters = lanczos_sqrt(
                 lambda v: matvec(v / dscale) / dscale, xi.reshape(-1),
                 tol=options.lanczos_tol, max_iter=options.lanczos_max_iter,
