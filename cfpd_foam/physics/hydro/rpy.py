@@ -40,7 +40,7 @@ import numpy as np
 from cfpd_foam.physics.resistance.stokes import self_resistance
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _rt_overlap(r: float, ai: float, aj: float) -> float:
     """g_ij(r) (rotation of i by the force on j) for |a_i - a_j| < r <= a_i + a_j, times
     8 pi mu (Zuk et al. 2014)."""
@@ -51,7 +51,7 @@ def _rt_overlap(r: float, ai: float, aj: float) -> float:
     )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _rt_scalar(r: float, ai: float, aj: float) -> float:
     """g_ij(r) times 8 pi mu [1/m^2]: rotation of sphere i by a unit force on sphere j."""
     if r > ai + aj:
@@ -63,7 +63,7 @@ def _rt_scalar(r: float, ai: float, aj: float) -> float:
     return _rt_overlap(r, ai, aj)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def pair_scalars(r: float, ai: float, aj: float, mu: float) -> tuple:
     """Scalar functions of the RPY pair blocks of spheres i, j at centre distance r [m].
 
@@ -109,7 +109,7 @@ def pair_scalars(r: float, ai: float, aj: float, mu: float) -> tuple:
     return att, btt, arr, brr, g_rt, g_tr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _pair_block(xi, xj, ai, aj, mu, blk):
     """Fill blk (6, 6) with the rows (u_i, w_i), columns (F_j, T_j) block."""
     rx = xi[0] - xj[0]
@@ -151,7 +151,7 @@ def _pair_block(xi, xj, ai, aj, mu, blk):
     blk[5, 2] = 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _self_block(ai, mu, blk):
     blk[:, :] = 0.0
     beta, beta_r = self_resistance(mu, ai)
@@ -162,17 +162,28 @@ def _self_block(ai, mu, blk):
         blk[3 + a, 3 + a] = mr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _fill_dense(pos, a, mu, m):
+    """Row block by row block (contiguous writes; each pair evaluated from both sides,
+    which costs less than the strided writes of a mirrored fill).  The (i, j) block with
+    j < i is the transpose of the (j, i) one, evaluated in the same order, so that m is
+    exactly symmetric."""
     n = pos.shape[0]
-    blk = np.zeros((6, 6))
-    for i in range(n):
-        _self_block(a[i], mu, blk)
-        m[6 * i : 6 * i + 6, 6 * i : 6 * i + 6] = blk
-        for j in range(i + 1, n):
-            _pair_block(pos[i], pos[j], a[i], a[j], mu, blk)
-            m[6 * i : 6 * i + 6, 6 * j : 6 * j + 6] = blk
-            m[6 * j : 6 * j + 6, 6 * i : 6 * i + 6] = blk.T
+    for i in nb.prange(n):
+        blk = np.zeros((6, 6))
+        for j in range(n):
+            if j == i:
+                _self_block(a[i], mu, blk)
+            elif j > i:
+                _pair_block(pos[i], pos[j], a[i], a[j], mu, blk)
+            else:
+                _pair_block(pos[j], pos[i], a[j], a[i], mu, blk)
+                for p in range(6):
+                    for q in range(p + 1, 6):
+                        blk[p, q], blk[q, p] = blk[q, p], blk[p, q]
+            for p in range(6):
+                for q in range(6):
+                    m[6 * i + p, 6 * j + q] = blk[p, q]
 
 
 @nb.njit(cache=True)
