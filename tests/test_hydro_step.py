@@ -151,8 +151,8 @@ def _response(pos, gap, normals, opts):
 
 def test_walls_with_interactions_dense_and_matrix_free_agree():
     """Near a wall with interactions on, the dense and the matrix-free (Lanczos) paths give
-    the same deterministic velocities (to round-off), and the mobility they apply is
-    symmetric with the hindered self blocks."""
+    the same deterministic velocities (to round-off), the mobility they apply is
+    symmetric with the hindered self blocks, and the drift is kT dmu_n/dh n."""
     pos, gap, normals = _near_wall(5, 1)
     dense = HydroOptions(wall_hindrance=True, sqrt_method="cholesky")
     free = HydroOptions(wall_hindrance=True, sqrt_method="lanczos", dense_max_n=1)
@@ -161,10 +161,16 @@ def test_walls_with_interactions_dense_and_matrix_free_agree():
                                atol=1e-12 * np.abs(m).max())
     np.testing.assert_allclose(m, m.T, rtol=1e-10, atol=1e-12 * np.abs(m).max())
     from cfpd_foam.physics.hydro.wall import normal_mobility, parallel_mobility
+    mt0 = 1 / (6 * math.pi * MU * A)
     for i in range(5):
-        mt0 = 1 / (6 * math.pi * MU * A)
         assert abs(m[6 * i + 2, 6 * i + 2] / mt0 - normal_mobility(gap[i], A)[0]) < 1e-12
         assert abs(m[6 * i, 6 * i] / mt0 - parallel_mobility(gap[i], A)[0]) < 1e-12
+    # the drift kT dmu_n/dh n, the only non-zero part of kT div M (module docstring)
+    s = _step(pos, np.full(5, A), np.zeros((5, 3)), kT=KT, options=dense, normals=normals,
+              gap=gap)
+    want = [KT * mt0 * normal_mobility(g, A)[1] for g in gap]
+    np.testing.assert_allclose(s.velocity[:, 2], want, rtol=1e-12)
+    np.testing.assert_array_equal(s.velocity[:, :2], 0.0)
 
 
 @pytest.mark.parametrize("method", ["cholesky", "lanczos"])
