@@ -102,9 +102,11 @@ def test_overlaps_are_counted_not_fatal():
     coincident equal spheres make M singular; the factor is then the symmetric root)."""
     pos = np.array([[0.0, 0, 0], [0.0, 0, 0], [0.5 * A, 0, 0], [0.2 * A, 0.1 * A, 0]])
     a = np.array([A, A, 0.5 * A, 2 * A])
-    s = _step(pos, a, np.ones((4, 3)) * 1e-13, kT=KT, options=HydroOptions(sqrt_method="cholesky"))
-    assert np.all(np.isfinite(s.displacement)) and np.all(np.isfinite(s.rotation))
-    assert s.n_overlaps == 6 and s.min_gap < -1
+    for method in ("cholesky", "lanczos"):
+        s = _step(pos, a, np.ones((4, 3)) * 1e-13, kT=KT,
+                  options=HydroOptions(sqrt_method=method))
+        assert np.all(np.isfinite(s.displacement)) and np.all(np.isfinite(s.rotation))
+        assert s.n_overlaps == 6 and s.min_gap < -1 and s.method == method
 
 
 def test_bad_input_is_a_clear_error():

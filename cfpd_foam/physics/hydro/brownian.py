@@ -86,12 +86,15 @@ def lanczos_sqrt(
                 lam, q = alpha[:1].copy(), np.ones((1, 1))
             else:
                 lam, q = eigh_tridiagonal(alpha[: k + 1], beta[:k])
-            if lam[0] <= 0.0:
+            if lam[0] < -1e-10 * lam[-1]:
                 raise HydroError(
-                    "hydrodynamics: Lanczos found a non-positive eigenvalue of the grand "
-                    "mobility"
+                    "hydrodynamics: Lanczos found a negative eigenvalue of the grand "
+                    f"mobility ({lam[0]:.3g} of largest {lam[-1]:.3g}); check for NaN "
+                    "positions or non-positive radii"
                 )
-            y = znorm * (v[: k + 1].T @ (q @ (np.sqrt(lam) * q[0])))
+            # a singular M (coincident equal spheres) gives round-off eigenvalues ~ 0
+            root = np.sqrt(np.clip(lam, 0.0, None))
+            y = znorm * (v[: k + 1].T @ (q @ (root * q[0])))
             if exhausted or (
                 y_old is not None and np.linalg.norm(y - y_old) <= tol * np.linalg.norm(y)
             ):
