@@ -197,3 +197,27 @@ def test_walls_with_interactions_fluctuation_dissipation(method):
     d = np.sqrt(np.diag(want))
     z = (got - want) / np.sqrt((np.outer(d**2, d**2) + want**2) / samples)
     assert np.max(np.abs(z)) < 5.0
+
+
+def test_one_sphere_matches_the_engines_overdamped_integrator():
+    """The engine's overdamped update (integrators.ou: d = w dt + s_od z, s_od from
+    overdamped_coefficients with tau = m / (6 pi mu a)) and overdamped_step for one sphere
+    with interactions on: the same deterministic displacement and the same noise
+    amplitude for the same normals (drawn here from the step's own generator)."""
+    from cfpd_foam.integrators.ou import ou_step, overdamped_coefficients
+    from cfpd_foam.rng import seed_streams
+
+    a, m = 1.3 * A, 1e-14
+    pos, f = np.array([[0.0, 0, 0]]), np.array([[1e-13, -2e-13, 5e-14]])
+    u = np.array([[1e-5, 0.0, -2e-5]])
+    s = _step(pos, np.array([a]), f, u=u)
+    beta = 6 * math.pi * MU * a
+    g = u[0] + f[0] / beta
+    d = ou_step(*g, 0.0, 0.0, 0.0, DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True, False,
+                seed_streams(1, np.arange(1))[0])
+    np.testing.assert_allclose(s.displacement[0], d[:3], rtol=1e-14)
+    noisy = _step(pos, np.array([a]), f, u=u, kT=KT, seed=3)
+    xi = np.random.default_rng(3).standard_normal((1, 6))
+    s_od = overdamped_coefficients(DT, m / beta, KT / m)
+    np.testing.assert_allclose(noisy.displacement[0] - noisy.velocity[0] * DT, s_od * xi[0, :3],
+                               rtol=1e-12)
