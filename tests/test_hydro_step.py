@@ -221,3 +221,19 @@ def test_one_sphere_matches_the_engines_overdamped_integrator():
     s_od = overdamped_coefficients(DT, m / beta, KT / m)
     np.testing.assert_allclose(noisy.displacement[0] - noisy.velocity[0] * DT, s_od * xi[0, :3],
                                rtol=1e-12)
+
+
+def test_caller_supplied_normals():
+    """xi (N, 6) given by the caller gives the same step as the generator that drew it."""
+    rng = np.random.default_rng(4)
+    pos, a = rng.uniform(0, 5 * A, (6, 3)), np.full(6, A)
+    xi = np.random.default_rng(8).standard_normal((6, 6))
+    z3 = np.zeros((6, 3))
+    kw = dict(mu=MU, kT=KT, dt=DT, normals=z3, wall_gap=np.full(6, np.inf),
+              options=HydroOptions())
+    one = overdamped_step(pos, a, z3, z3, z3, z3, np.zeros((6, 3, 3)), rng=None, xi=xi, **kw)
+    two = overdamped_step(pos, a, z3, z3, z3, z3, np.zeros((6, 3, 3)),
+                          rng=np.random.default_rng(8), **kw)
+    np.testing.assert_array_equal(one.displacement, two.displacement)
+    with pytest.raises(ValueError, match="needs rng or xi"):
+        overdamped_step(pos, a, z3, z3, z3, z3, np.zeros((6, 3, 3)), rng=None, **kw)

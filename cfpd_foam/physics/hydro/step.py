@@ -130,7 +130,8 @@ def overdamped_step(
     normals: np.ndarray,
     wall_gap: np.ndarray,
     options: HydroOptions,
-    rng: np.random.Generator,
+    rng: np.random.Generator | None,
+    xi: np.ndarray | None = None,
 ) -> HydroStep:
     """Advance N spheres one overdamped step (module docstring).
 
@@ -140,7 +141,9 @@ def overdamped_step(
     only, unused at FT); mu [Pa s], kT [J] (0: no Brownian motion), dt [s]; normals
     (N, 3) unit normals of the nearest wall into the fluid, wall_gap (N,) centre-wall
     distance [m] (np.inf: no wall; used with options.wall_hindrance); rng draws
-    6 N standard normals per step, in particle order (force, then torque components).
+    6 N standard normals per step, in particle order (force, then torque components),
+    unless xi (N, 6) gives them (e.g. from the engine's per-particle streams, so that a
+    particle's noise does not depend on the others); rng may then be None.
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] != 3:
@@ -179,7 +182,14 @@ def overdamped_step(
         wf = np.ones((n, 5))
         wf[:, 1] = 0.0
 
-    xi = rng.standard_normal((n, 6)) if kT > 0.0 else np.zeros((n, 6))
+    if xi is not None:
+        xi = _as("xi", xi, (n, 6))
+    elif kT > 0.0:
+        if rng is None:
+            raise ValueError("overdamped_step: kT > 0 needs rng or xi (N, 6) normals")
+        xi = rng.standard_normal((n, 6))
+    else:
+        xi = np.zeros((n, 6))
     amp = math.sqrt(2.0 * kT * dt)
 
     if not options.interactions or n == 1:
