@@ -152,3 +152,23 @@ def test_two_spheres_across_line_of_centres_far_field(rho):
     assert abs(f["y12c"] + 0.5 / rho**3) < tol
     assert abs(f["x12a"] - (1.5 / rho - 1 / rho**3)) < tol
     assert abs(f["x12c"] - 1 / rho**3) < tol
+
+
+@pytest.mark.parametrize("lam", [0.25, 0.5, 2.0])
+@pytest.mark.parametrize("s", [2.5, 4.0, 10.0])
+def test_unequal_spheres_far_field_batchelor(lam, s):
+    """Unequal spheres a_1 = 1, a_2 = lam at s = 2 r / (a_1 + a_2): the pair mobilities in
+    Batchelor's (1976) normalisation U_1 = F_2 . (A12 e e + B12 (I - e e)) / (3 pi mu
+    (a_1 + a_2)) against his far-field series, A12 = 3/(2s) - 2 (1 + lam^2)/(1 + lam)^2
+    s^-3 and B12 = 3/(4s) + (1 + lam^2)/(1 + lam)^2 s^-3, which RPY reproduces exactly
+    (its next terms are O(s^-7) and O(s^-9)); the self terms carry no correction, so RPY
+    misses A11's 60 lam^3/(1 + lam)^4 s^-4 (Batchelor 1976)."""
+    a1, a2 = 1.0, lam
+    r = s * (a1 + a2) / 2
+    m = rpy.rpy_mobility(np.array([[0.0, 0, 0], [r, 0, 0]]), np.array([a1, a2]), 1.0)
+    k = 3 * math.pi * (a1 + a2)
+    q = (1 + lam**2) / (1 + lam) ** 2
+    assert abs(k * m[0, 6] - (1.5 / s - 2 * q / s**3)) < 1e-13
+    assert abs(k * m[1, 7] - (0.75 / s + q / s**3)) < 1e-13
+    np.testing.assert_array_equal(m[6:12, 0:6], m[0:6, 6:12].T)
+    assert abs(6 * math.pi * a1 * m[0, 0] - 1) < 1e-14
