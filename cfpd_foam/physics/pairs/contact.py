@@ -1,0 +1,384 @@
+"""Contacts between spheres during a step, resolved with the collision rule (Eqs. 42-50).
+
+Over a step every particle moves along a straight line: its centre at the step fraction
+tau in [0, 1] is ``pos0 + tau disp``.  Two spheres touch first at the smallest tau with
+|s + tau d| = a_i + a_j (s = r_i - r_j at the start, d = disp_i - disp_j), a quadratic
+(``first_contact``).  ``resolve_pair_collisions`` processes the contacts of a step in time
+order, event-driven (as in hard-sphere molecular dynamics, Alder & Wainwright 1959):
+
+1. candidate pairs: ``cells.candidate_pairs`` at the start positions with reach
+   = 2 x the longest path of the step (two spheres can only touch if their centres start
+   within a_i + a_j + L_i + L_j);
+2. the first contact of every candidate pair goes into a binary heap; the earliest is
+   taken, the collision rule (``collide.pair_collision``, the normal n from the centres
+   at the contact) changes v and w, and the two particles' paths turn at tau: their
+   remaining displacement changes by dv (1 - tau) dt.  The contacts of every candidate
+   pair of either particle are recomputed (from tau on; stale heap entries are skipped);
+3. if a collision made some path longer than the reach of step 1 allowed, the candidate
+   pairs are rebuilt with the longer reach and the loop goes on (contacts found then are
+   processed from the time of the particles' last collision, so their order relative to
+   the ones already processed can be approximate);
+4. overlaps that remain at the end (spheres that started overlapping, or a chain of
+   collisions cut at the event cap) are removed by moving each overlapping pair apart
+   along the line of centres, in inverse proportion to the masses (the centre of mass
+   of the pair stays), repeated until none is left (at most ``MAX_SWEEPS`` sweeps).
+   Velocities are not changed by this projection.
+
+The collision rule is applied only to a pair whose surfaces approach (g . n < 0, g the
+relative velocity of the contact points from v and w).  If the paths approach but the
+velocities do not (overdamped Brownian steps, whose displacement is not v dt), the pair's
+paths are made to stop approaching instead (the relative normal displacement after tau
+removed, shared in inverse proportion to the masses, velocities unchanged): a path can
+never pass through another sphere.  Both count as collisions.
+
+Tolerances: a pair that touches is "approaching" when s.d < -1e-12 |s| |d|, so that a
+pair that has just collided with e_n = 0 (relative normal velocity zero up to round-off)
+does not collide again and again.  Units: positions and displacements [m], velocities
+[m/s], angular velocities [rad/s], masses [kg], dt [s].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ...collide import contact_velocity, pair_collision
+from .cells import candidate_pairs
+
+__all__ = ["first_contact", "resolve_pair_collisions", "MAX_SWEEPS", "EVENTS_PER_PAIR"]
+
+APPROACH_TOL = 1e-12
+MAX_SWEEPS = 100       # overlap-removal sweeps
+EVENTS_PER_PAIR = 50   # event cap per step: EVENTS_PER_PAIR x (candidate pairs + 1)
+MAX_PASSES = 8         # candidate rebuilds when collisions lengthen the paths
+SEPARATE = 1e-10       # an overlap is removed to a gap of SEPARATE (a_i + a_j)
+
+
+@nb.njit(cache=True, inline="always")
+def _touch(sx, sy, sz, dx, dy, dz, rr, umax):
+    """Smallest u in [0, umax] with |s + u d| = rr while approaching, else inf; 0 if they
+    overlap (or touch) at u = 0 and approach."""
+    ss = sx * sx + sy * sy + sz * sz
+    A = dx * dx + dy * dy + dz * dz
+    B = sx * dx + sy * dy + sz * dz
+    if B >= -APPROACH_TOL * math.sqrt(ss * A):
+        return np.inf
+    C = ss - rr * rr
+    if C <= 0.0:
+        return 0.0
+    disc = B * B - A * C
+    if disc < 0.0:
+        return np.inf
+    u = C / (-B + math.sqrt(disc))  # the smaller root, without cancellation
+    return u if u <= umax else np.inf
+
+
+@nb.njit(cache=True)
+def first_contact(r0i, r0j, di, dj, ai: float, aj: float) -> float:
+    """Fraction t in [0, 1] of the step at which two spheres first touch.
+
+    Args:
+        r0i, r0j: (3,) centres at the start of the step [m].
+        di, dj: (3,) displacements over the step [m] (straight paths r0 + t d).
+        ai, aj: radii [m].
+
+    Returns:
+        t: the first contact, np.inf if they do not touch during the step or move apart;
+        0.0 if they already overlap (or touch) and approach.
+    """
+    return _touch(r0i[0] - r0j[0], r0i[1] - r0j[1], r0i[2] - r0j[2],
+                  di[0] - dj[0], di[1] - dj[1], di[2] - dj[2], ai + aj, 1.0)
+
+
+@nb.njit(cache=True)
+def _pair_time(i, j, p0e, rate, tl, a):
+    """The next contact tau in [max(tl_i, tl_j), 1] of the current paths of i and j."""
+    t0 = max(tl[i], tl[j])
+    sx = (p0e[i, 0] + t0 * rate[i, 0]) - (p0e[j, 0] + t0 * rate[j, 0])
+    sy = (p0e[i, 1] + t0 * rate[i, 1]) - (p0e[j, 1] + t0 * rate[j, 1])
+    sz = (p0e[i, 2] + t0 * rate[i, 2]) - (p0e[j, 2] + t0 * rate[j, 2])
+    u = _touch(sx, sy, sz, rate[i, 0] - rate[j, 0], rate[i, 1] - rate[j, 1],
+               rate[i, 2] - rate[j, 2], a[i] + a[j], 1.0 - t0)
+    return t0 + u
+
+
+@nb.njit(cache=True)
+def _push(ht, hp, hs, n, t, p, s):
+    """Push (t, pair p, stamp s) on the binary min-heap of size n; returns the arrays
+    (grown if full) and the new size."""
+    if n == ht.shape[0]:
+        cap = 2 * n + 16
+        nt = np.empty(cap)
+        npp = np.empty(cap, dtype=np.int64)
+        ns = np.empty(cap, dtype=np.int64)
+        nt[:n] = ht[:n]
+        npp[:n] = hp[:n]
+        ns[:n] = hs[:n]
+        ht, hp, hs = nt, npp, ns
+    k = n
+    while k > 0:
+        up = (k - 1) // 2
+        if ht[up] < t or (ht[up] == t and hp[up] <= p):
+            break
+        ht[k] = ht[up]
+        hp[k] = hp[up]
+        hs[k] = hs[up]
+        k = up
+    ht[k] = t
+    hp[k] = p
+    hs[k] = s
+    return ht, hp, hs, n + 1
+
+
+@nb.njit(cache=True)
+def _pop(ht, hp, hs, n):
+    """Remove the root of the heap of size n (n > 0); returns (t, p, s, n - 1)."""
+    t0, p0, s0 = ht[0], hp[0], hs[0]
+    n -= 1
+    t, p, s = ht[n], hp[n], hs[n]
+    k = 0
+    while True:
+        c = 2 * k + 1
+        if c >= n:
+            break
+        if c + 1 < n and (ht[c + 1] < ht[c] or (ht[c + 1] == ht[c] and hp[c + 1] < hp[c])):
+            c += 1
+        if t < ht[c] or (t == ht[c] and p <= hp[c]):
+            break
+        ht[k] = ht[c]
+        hp[k] = hp[c]
+        hs[k] = hs[c]
+        k = c
+    if n > 0:
+        ht[k] = t
+        hp[k] = p
+        hs[k] = s
+    return t0, p0, s0, n
+
+
+@nb.njit(cache=True)
+def _incidence(n, I, J):
+    """CSR (ptr (n+1,), pairs) of the candidate pairs of each particle."""
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for p in range(I.shape[0]):
+        ptr[I[p] + 1] += 1
+        ptr[J[p] + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    out = np.empty(2 * I.shape[0], dtype=np.int64)
+    for p in range(I.shape[0]):
+        out[fill[I[p]]] = p
+        fill[I[p]] += 1
+        out[fill[J[p]]] = p
+        fill[J[p]] += 1
+    return ptr, out
+
+
+@nb.njit(cache=True)
+def _path_lengths(rate, tl, lacc, active):
+    """Longest path of the step so far (active particles) [m]."""
+    lmax = 0.0
+    for i in range(rate.shape[0]):
+        if active[i]:
+            r = math.sqrt(rate[i, 0] ** 2 + rate[i, 1] ** 2 + rate[i, 2] ** 2)
+            lmax = max(lmax, lacc[i] + r * (1.0 - tl[i]))
+    return lmax
+
+
+@nb.njit(cache=True)
+def _collide(i, j, tau, p0e, rate, tl, lacc, disp, vel, omega, a, m, J, e_n, e_t, dt):
+    """Process the contact of i and j at tau: the collision rule (or the path stop) and
+    the turn of both paths.  Returns True if anything changed."""
+    xi = p0e[i, 0] + tau * rate[i, 0]
+    yi = p0e[i, 1] + tau * rate[i, 1]
+    zi = p0e[i, 2] + tau * rate[i, 2]
+    nx = xi - (p0e[j, 0] + tau * rate[j, 0])
+    ny = yi - (p0e[j, 1] + tau * rate[j, 1])
+    nz = zi - (p0e[j, 2] + tau * rate[j, 2])
+    r = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if r == 0.0:
+        return False
+    nx /= r
+    ny /= r
+    nz /= r
+    gx, gy, gz = contact_velocity(
+        vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
+        a[i] * omega[i, 0] + a[j] * omega[j, 0], a[i] * omega[i, 1] + a[j] * omega[j, 1],
+        a[i] * omega[i, 2] + a[j] * omega[j, 2], nx, ny, nz, 1.0)
+    gn = gx * nx + gy * ny + gz * nz
+    dri = np.zeros(3)  # change of the path rate [m per step]
+    drj = np.zeros(3)
+    if gn < 0.0:
+        out = pair_collision(vel[i, 0], vel[i, 1], vel[i, 2],
+                             omega[i, 0], omega[i, 1], omega[i, 2],
+                             vel[j, 0], vel[j, 1], vel[j, 2],
+                             omega[j, 0], omega[j, 1], omega[j, 2],
+                             nx, ny, nz, a[i], a[j], m[i], m[j], J[i], J[j], e_n, e_t)
+        for d in range(3):
+            dri[d] = (out[d] - vel[i, d]) * dt
+            drj[d] = (out[6 + d] - vel[j, d]) * dt
+            vel[i, d] = out[d]
+            omega[i, d] = out[3 + d]
+            vel[j, d] = out[6 + d]
+            omega[j, d] = out[9 + d]
+    else:
+        # the paths approach, the velocities do not: stop the relative normal motion
+        dn = ((rate[i, 0] - rate[j, 0]) * nx + (rate[i, 1] - rate[j, 1]) * ny
+              + (rate[i, 2] - rate[j, 2]) * nz)
+        if dn >= 0.0:
+            return False
+        wi = (1.0 / m[i]) / (1.0 / m[i] + 1.0 / m[j])
+        wj = 1.0 - wi
+        dri[0] = -wi * dn * nx
+        dri[1] = -wi * dn * ny
+        dri[2] = -wi * dn * nz
+        drj[0] = wj * dn * nx
+        drj[1] = wj * dn * ny
+        drj[2] = wj * dn * nz
+    for k, dr in ((i, dri), (j, drj)):
+        lacc[k] += math.sqrt(rate[k, 0] ** 2 + rate[k, 1] ** 2 + rate[k, 2] ** 2) * (tau - tl[k])
+        tl[k] = tau
+        for d in range(3):
+            rate[k, d] += dr[d]
+            p0e[k, d] -= tau * dr[d]
+            disp[k, d] += (1.0 - tau) * dr[d]
+    return True
+
+
+@nb.njit(cache=True)
+def _remove_overlaps(pos0, disp, a, m, active):
+    """Move overlapping pairs apart at the end of the step (module docstring, 4); returns
+    the largest overlap found, relative to a_i + a_j."""
+    n = pos0.shape[0]
+    end = pos0 + disp
+    worst = 0.0
+    for _ in range(MAX_SWEEPS):
+        I, J = candidate_pairs(end, a, active, 0.0)
+        if I.shape[0] == 0:
+            break
+        for p in range(I.shape[0]):
+            i = I[p]
+            j = J[p]
+            dx = end[i, 0] - end[j, 0]
+            dy = end[i, 1] - end[j, 1]
+            dz = end[i, 2] - end[j, 2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            rr = a[i] + a[j]
+            if r >= rr:
+                continue
+            worst = max(worst, (rr - r) / rr)
+            if r > 0.0:
+                dx /= r
+                dy /= r
+                dz /= r
+            else:  # coincident centres: along x (deterministic)
+                dx, dy, dz = 1.0, 0.0, 0.0
+            shift = rr * (1.0 + SEPARATE) - r
+            wi = (1.0 / m[i]) / (1.0 / m[i] + 1.0 / m[j])
+            wj = 1.0 - wi
+            for d, c in ((0, dx), (1, dy), (2, dz)):
+                end[i, d] += wi * shift * c
+                end[j, d] -= wj * shift * c
+    for i in range(n):
+        if active[i]:
+            for d in range(3):
+                disp[i, d] = end[i, d] - pos0[i, d]
+    return worst
+
+
+@nb.njit(cache=True)
+def resolve_pair_collisions(pos0: np.ndarray, disp: np.ndarray, vel: np.ndarray,
+                            omega: np.ndarray, a: np.ndarray, m: np.ndarray, J: np.ndarray,
+                            e_n: float, e_t: float, active: np.ndarray,
+                            dt: float) -> tuple:
+    """Find and resolve the contacts between spheres during one step, in place.
+
+    Args:
+        pos0: (N, 3) centres at the start of the step [m] (not changed).
+        disp: (N, 3) displacements of the step [m]; changed in place so that
+            pos0 + disp is the end of the step after the collisions.
+        vel: (N, 3) velocities [m/s]; omega: (N, 3) angular velocities [rad/s]; both
+            changed in place by the collisions.
+        a: (N,) radii [m] > 0; m: (N,) masses [kg] > 0 (inf: immovable, at most one of
+            a pair); J: (N,) I / (m a^2) > 0 (0.4 for a solid sphere).
+        e_n in [0, 1], e_t in [-1, 1]: restitution (``cfpd_foam.collide``).
+        active: (N,) bool; inactive particles are ignored.
+        dt: the step [s] (a velocity change dv turns the remaining displacement by
+            dv (1 - tau) dt).
+
+    Returns:
+        (n_collisions, max_overlap): the number of contacts resolved (int) and the
+        largest overlap seen, at the start or the end of the step before its removal,
+        relative to a_i + a_j (float, 0 if none).  The algorithm is in the module
+        docstring.
+    """
+    n = pos0.shape[0]
+    if (disp.shape[0] != n or vel.shape[0] != n or omega.shape[0] != n or a.shape[0] != n
+            or m.shape[0] != n or J.shape[0] != n or active.shape[0] != n):
+        raise ValueError("resolve_pair_collisions: all arrays must have N rows")
+    p0e = pos0.copy()
+    rate = disp.copy()
+    tl = np.zeros(n)
+    lacc = np.zeros(n)
+    worst = 0.0
+    ncoll = 0
+    lused = -1.0
+    I = np.empty(0, dtype=np.int64)
+    Jp = np.empty(0, dtype=np.int64)
+    for npass in range(MAX_PASSES):
+        lmax = _path_lengths(rate, tl, lacc, active)
+        if lmax <= lused:
+            break
+        lused = lmax * (1.0 + 1e-9)
+        I, Jp = candidate_pairs(pos0, a, active, 2.0 * lused)
+        npairs = I.shape[0]
+        if npairs == 0:
+            break
+        if npass == 0:
+            for p in range(npairs):
+                i = I[p]
+                j = Jp[p]
+                dx = pos0[i, 0] - pos0[j, 0]
+                dy = pos0[i, 1] - pos0[j, 1]
+                dz = pos0[i, 2] - pos0[j, 2]
+                rr = a[i] + a[j]
+                r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if r < rr:
+                    worst = max(worst, (rr - r) / rr)
+        ptr, inc = _incidence(n, I, Jp)
+        stamp = np.zeros(npairs, dtype=np.int64)
+        ht = np.empty(npairs + 16)
+        hp = np.empty(npairs + 16, dtype=np.int64)
+        hs = np.empty(npairs + 16, dtype=np.int64)
+        hn = 0
+        for p in range(npairs):
+            t = _pair_time(I[p], Jp[p], p0e, rate, tl, a)
+            if t <= 1.0:
+                ht, hp, hs, hn = _push(ht, hp, hs, hn, t, p, 0)
+        cap = EVENTS_PER_PAIR * (npairs + 1)
+        events = 0
+        while hn > 0 and events < cap:
+            t, p, s, hn = _pop(ht, hp, hs, hn)
+            if s != stamp[p]:
+                continue
+            i = I[p]
+            j = Jp[p]
+            events += 1
+            if not _collide(i, j, t, p0e, rate, tl, lacc, disp, vel, omega, a, m, J,
+                            e_n, e_t, dt):
+                continue
+            ncoll += 1
+            for k in (i, j):
+                for q in range(ptr[k], ptr[k + 1]):
+                    pq = inc[q]
+                    if k == j and pq == p:
+                        continue
+                    stamp[pq] += 1
+                    tq = _pair_time(I[pq], Jp[pq], p0e, rate, tl, a)
+                    if tq <= 1.0:
+                        ht, hp, hs, hn = _push(ht, hp, hs, hn, tq, pq, stamp[pq])
+    worst = max(worst, _remove_overlaps(pos0, disp, a, m, active))
+    return ncoll, worst
