@@ -113,7 +113,8 @@ def test_newtons_cradle():
 def test_many_particle_step(e_n, e_t):
     """2000 spheres (radii over a decade, masses ~ a^3) in a box, random velocities
     and spins, one step with many collisions: momentum conserved to round-off, every
-    contact processed, no overlap left, kinetic energy does not grow."""
+    contact processed, no overlap left, kinetic energy does not grow (and is kept for
+    e_n = 1, e_t = 1), angular momentum conserved."""
     rng = np.random.default_rng(3)
     n = 2000
     a = 0.01 * 10.0 ** rng.uniform(0, 1, n)
@@ -128,6 +129,7 @@ def test_many_particle_step(e_n, e_t):
     s["omega"] = rng.normal(0, 1.0, (n, 3))
     I0 = s["J"] * s["m"] * s["a"] ** 2
     p0 = (m[:, None] * s["vel"]).sum(0)
+    L0 = (m[:, None] * np.cross(s["pos0"], s["vel"])).sum(0) + (I0[:, None] * s["omega"]).sum(0)
     ke0 = 0.5 * (m * (s["vel"] ** 2).sum(1)).sum() + 0.5 * (I0 * (s["omega"] ** 2).sum(1)).sum()
     ncoll, ov = run(s, e_n=e_n, e_t=e_t)
     assert ncoll > 50
@@ -141,7 +143,12 @@ def test_many_particle_step(e_n, e_t):
     end = s["pos0"] + s["disp"]
     I, J = candidate_pairs(end, a, np.ones(n, bool), 0.0)
     assert I.size == 0
-    assert ov < 1e-6
+    assert ov == 0.0  # no overlap at the start, none left by the contacts
+    # angular momentum about the origin: free flight keeps r x v, every impulse acts at
+    # the contact point, so L(end) = L(start) when nothing had to be projected apart
+    L1 = (m[:, None] * np.cross(end, s["vel"])).sum(0) + (I0[:, None] * s["omega"]).sum(0)
+    lscale = (m * np.linalg.norm(pos, axis=1) * np.linalg.norm(vel, axis=1)).sum()
+    np.testing.assert_allclose(L1, L0, atol=1e-12 * lscale)
 
 
 def test_overlap_removed_in_inverse_mass():
