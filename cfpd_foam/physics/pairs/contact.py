@@ -21,7 +21,9 @@ order, event-driven (as in hard-sphere molecular dynamics, Alder & Wainwright 19
 4. overlaps that remain at the end (spheres that started overlapping, or a chain of
    collisions cut at the event cap) are removed by moving each overlapping pair apart
    along the line of centres, in inverse proportion to the masses (the centre of mass
-   of the pair stays), repeated until none is left (at most ``MAX_SWEEPS`` sweeps).
+   of the pair stays), Gauss-Seidel sweeps over the pairs within a skin until none is
+   left (at most ``MAX_SWEEPS`` sweeps; the list is rebuilt when a particle has moved by
+   half the skin).
    Velocities are not changed by this projection.
 
 The collision rule is applied only to a pair whose surfaces approach (g . n < 0, g the
@@ -251,14 +253,28 @@ def _collide(i, j, tau, p0e, rate, tl, lacc, disp, vel, omega, a, m, J, e_n, e_t
 @nb.njit(cache=True)
 def _remove_overlaps(pos0, disp, a, m, active):
     """Move overlapping pairs apart at the end of the step (module docstring, 4); returns
-    the largest overlap found, relative to a_i + a_j."""
+    the largest overlap found, relative to a_i + a_j.
+
+    Gauss-Seidel sweeps over a list of the pairs within a skin of 0.2 max(a), rebuilt
+    when a particle has been moved by more than half the skin since the list was made."""
     n = pos0.shape[0]
     end = pos0 + disp
     worst = 0.0
+    amax = 0.0
+    for i in range(n):
+        if active[i]:
+            amax = max(amax, a[i])
+    I, J = candidate_pairs(end, a, active, 0.0)
+    if I.shape[0] == 0:  # the common case: nothing overlaps
+        return 0.0
+    skin = 0.2 * amax
+    moved = np.zeros(n)
+    I, J = candidate_pairs(end, a, active, skin)
     for _ in range(MAX_SWEEPS):
-        I, J = candidate_pairs(end, a, active, 0.0)
         if I.shape[0] == 0:
             break
+        found = False
+        rebuild = False
         for p in range(I.shape[0]):
             i = I[p]
             j = J[p]
@@ -269,6 +285,7 @@ def _remove_overlaps(pos0, disp, a, m, active):
             rr = a[i] + a[j]
             if r >= rr:
                 continue
+            found = True
             worst = max(worst, (rr - r) / rr)
             if r > 0.0:
                 dx /= r
@@ -282,6 +299,15 @@ def _remove_overlaps(pos0, disp, a, m, active):
             for d, c in ((0, dx), (1, dy), (2, dz)):
                 end[i, d] += wi * shift * c
                 end[j, d] -= wj * shift * c
+            moved[i] += wi * shift
+            moved[j] += wj * shift
+            if moved[i] > 0.5 * skin or moved[j] > 0.5 * skin:
+                rebuild = True
+        if not found:
+            break
+        if rebuild:
+            I, J = candidate_pairs(end, a, active, skin)
+            moved[:] = 0.0
     for i in range(n):
         if active[i]:
             for d in range(3):
