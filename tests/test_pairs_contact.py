@@ -174,3 +174,19 @@ def test_overdamped_paths_do_not_cross():
     # contact at t = 0.25 at x = -0.25, 0.75; the common motion after it is +1 per step
     np.testing.assert_allclose(end[:, 0], [-0.25 + 0.75, 0.75 + 0.75], rtol=1e-12)
     assert not s["vel"].any()
+
+
+def test_collision_chain_beyond_the_first_candidates():
+    """Newton's cradle with a fourth sphere 0.2 beyond the third: at the start only the
+    first sphere moves (path 0.3, mean path 0.075), so the pair (3, 4) is no candidate;
+    after the third sphere is set moving its path is longer than its inflation, the
+    candidates are rebuilt and it hits the fourth at t = 0.2 / 0.3."""
+    a, g = 0.5, 1e-9
+    pos = [[0.0, 0, 0], [1.0 + g, 0, 0], [2.0 + 2 * g, 0, 0], [3.2 + 2 * g, 0, 0]]
+    s = state(pos, [[0.3, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]], 1.0, a, 1.0)
+    n, ov = run(s, e_n=1.0, e_t=1.0)
+    assert n == 3 and ov == 0.0
+    np.testing.assert_allclose(s["vel"][:, 0], [0.0, 0.0, 0.0, 0.3], atol=1e-15)
+    end = s["pos0"] + s["disp"]
+    # the fourth moves for 1 - 0.2/0.3 of the step (the first contacts at t ~ 3e-9)
+    assert end[3, 0] == pytest.approx(pos[3][0] + 0.3 * (1 - 0.2 / 0.3), abs=1e-8)

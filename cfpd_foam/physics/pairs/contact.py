@@ -6,16 +6,16 @@ tau in [0, 1] is ``pos0 + tau disp``.  Two spheres touch first at the smallest t
 (``first_contact``).  ``resolve_pair_collisions`` processes the contacts of a step in time
 order, event-driven (as in hard-sphere molecular dynamics, Alder & Wainwright 1959):
 
-1. candidate pairs: ``cells.candidate_pairs`` at the start positions with reach
-   = 2 x the longest path of the step (two spheres can only touch if their centres start
-   within a_i + a_j + L_i + L_j);
+1. candidate pairs: ``cells.candidate_pairs`` at the start positions for spheres
+   inflated by their path length L over the step plus a margin (the mean L): two spheres
+   can only touch if their centres start within a_i + a_j + L_i + L_j;
 2. the first contact of every candidate pair goes into a binary heap; the earliest is
    taken, the collision rule (``collide.pair_collision``, the normal n from the centres
    at the contact) changes v and w, and the two particles' paths turn at tau: their
    remaining displacement changes by dv (1 - tau) dt.  The contacts of every candidate
    pair of either particle are recomputed (from tau on; stale heap entries are skipped);
-3. if a collision made some path longer than the reach of step 1 allowed, the candidate
-   pairs are rebuilt with the longer reach and the loop goes on (contacts found then are
+3. if a collision made a path longer than its inflation in step 1, the candidate
+   pairs are rebuilt with the longer paths and the loop goes on (contacts found then are
    processed from the time of the particles' last collision, so their order relative to
    the ones already processed can be approximate);
 4. overlaps that remain at the end (spheres that started overlapping, or a chain of
@@ -180,14 +180,19 @@ def _incidence(n, I, J):
 
 
 @nb.njit(cache=True)
-def _path_lengths(rate, tl, lacc, active):
-    """Longest path of the step so far (active particles) [m]."""
-    lmax = 0.0
+def _path_lengths(rate, tl, lacc, active, out):
+    """Path length of each particle over the step so far [m] into out (N,); returns
+    their mean over the active particles."""
+    tot = 0.0
+    cnt = 0
     for i in range(rate.shape[0]):
+        out[i] = 0.0
         if active[i]:
             r = math.sqrt(rate[i, 0] ** 2 + rate[i, 1] ** 2 + rate[i, 2] ** 2)
-            lmax = max(lmax, lacc[i] + r * (1.0 - tl[i]))
-    return lmax
+            out[i] = lacc[i] + r * (1.0 - tl[i])
+            tot += out[i]
+            cnt += 1
+    return tot / max(cnt, 1)
 
 
 @nb.njit(cache=True)
@@ -351,15 +356,23 @@ def resolve_pair_collisions(pos0: np.ndarray, disp: np.ndarray, vel: np.ndarray,
     lacc = np.zeros(n)
     worst = 0.0
     ncoll = 0
-    lused = -1.0
+    path = np.empty(n)
+    reach = np.full(n, -1.0)
     I = np.empty(0, dtype=np.int64)
     Jp = np.empty(0, dtype=np.int64)
     for npass in range(MAX_PASSES):
-        lmax = _path_lengths(rate, tl, lacc, active)
-        if lmax <= lused:
+        lmean = _path_lengths(rate, tl, lacc, active, path)
+        grown = False
+        for i in range(n):
+            if active[i] and path[i] > reach[i]:
+                grown = True
+        if not grown:
             break
-        lused = lmax * (1.0 + 1e-9)
-        I, Jp = candidate_pairs(pos0, a, active, 2.0 * lused)
+        # spheres inflated by their path (plus a margin, the mean path, so that a
+        # collision rarely forces a rebuild): |s_0| < a_i + a_j + L_i + L_j
+        for i in range(n):
+            reach[i] = path[i] + lmean
+        I, Jp = candidate_pairs(pos0, a + reach, active, 0.0)
         npairs = I.shape[0]
         if npairs == 0:
             break
