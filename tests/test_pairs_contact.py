@@ -190,3 +190,14 @@ def test_collision_chain_beyond_the_first_candidates():
     end = s["pos0"] + s["disp"]
     # the fourth moves for 1 - 0.2/0.3 of the step (the first contacts at t ~ 3e-9)
     assert end[3, 0] == pytest.approx(pos[3][0] + 0.3 * (1 - 0.2 / 0.3), abs=1e-8)
+
+
+def test_bad_arguments():
+    s = state([[0.0, 0, 0], [1.0, 0, 0]], np.zeros((2, 3)), 1.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match="e_n must be in"):
+        run(s, e_n=1.5)
+    with pytest.raises(ValueError, match="dt must be"):
+        run(s, dt=0.0)
+    with pytest.raises(ValueError, match="N rows"):
+        resolve_pair_collisions(s["pos0"], s["disp"][:1], s["vel"], s["omega"], s["a"],
+                                s["m"], s["J"], 1.0, 1.0, s["active"], 1.0)

@@ -350,6 +350,10 @@ def resolve_pair_collisions(pos0: np.ndarray, disp: np.ndarray, vel: np.ndarray,
     if (disp.shape[0] != n or vel.shape[0] != n or omega.shape[0] != n or a.shape[0] != n
             or m.shape[0] != n or J.shape[0] != n or active.shape[0] != n):
         raise ValueError("resolve_pair_collisions: all arrays must have N rows")
+    if not (0.0 <= e_n <= 1.0 and -1.0 <= e_t <= 1.0):
+        raise ValueError("resolve_pair_collisions: e_n must be in [0, 1] and e_t in [-1, 1]")
+    if not dt > 0.0:
+        raise ValueError("resolve_pair_collisions: dt must be > 0 [s]")
     p0e = pos0.copy()
     rate = disp.copy()
     tl = np.zeros(n)
