@@ -35,16 +35,9 @@ DT = 1e-6
 
 
 def values(term, **kw):
-    v = {}
-    for p in term.params:
-        v[p.name] = kw.get(p.name, p.parse(_dflt(p)) if p.default is not None else None)
-    return v
-
-
-def _dflt(p):
-    from foamlib import FoamFile
-
-    return FoamFile.loads(f"v {p.default};")["v"]
+    """The term's parsed defaults, overridden (and completed) by kw."""
+    names = {p.name for p in term.params}
+    return {**term.defaults(), **{k: v for k, v in kw.items() if k in names}}
 
 
 def radial(term, par, ai, aj, r):

@@ -86,8 +86,10 @@ class PairTerm:
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:
-        """The parsed default values of the parameters (for tests and examples)."""
-        return {p.name: p.parse(_literal(p.default)) for p in cls.params}
+        """The parsed default values of the parameters that have one (for tests and
+        examples; a required parameter is left out)."""
+        return {p.name: p.parse(_literal(p.default)) for p in cls.params
+                if p.default is not None}
 
 
 class WallTerm:
@@ -126,14 +128,13 @@ class WallTerm:
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:
-        """The parsed default values of the parameters."""
-        return {p.name: p.parse(_literal(p.default)) for p in cls.params}
+        """As ``PairTerm.defaults``."""
+        return {p.name: p.parse(_literal(p.default)) for p in cls.params
+                if p.default is not None}
 
 
-def _literal(text: str | None) -> Any:
+def _literal(text: str) -> Any:
     """A default as the dictionary reader gives it (foamlib, as ``config`` does)."""
-    if text is None:
-        raise TypeError("a required parameter has no default")
     from foamlib import FoamFile
 
     return FoamFile.loads(f"v {text};")["v"]
