@@ -30,8 +30,8 @@ The collision rule is applied only to a pair whose surfaces approach (g . n < 0,
 relative velocity of the contact points from v and w).  If the paths approach but the
 velocities do not (overdamped Brownian steps, whose displacement is not v dt), the pair's
 paths are made to stop approaching instead (the relative normal displacement after tau
-removed, shared in inverse proportion to the masses, velocities unchanged): a path can
-never pass through another sphere.  Both count as collisions.
+removed, shared in inverse proportion to the masses, velocities unchanged), so that
+the paths do not pass through each other either.  Both count as collisions.
 
 Tolerances: a pair that touches is "approaching" when s.d < -1e-12 |s| |d|, so that a
 pair that has just collided with e_n = 0 (relative normal velocity zero up to round-off)
@@ -108,17 +108,8 @@ def _pair_time(i, j, p0e, rate, tl, a):
 
 @nb.njit(cache=True)
 def _push(ht, hp, hs, n, t, p, s):
-    """Push (t, pair p, stamp s) on the binary min-heap of size n; returns the arrays
-    (grown if full) and the new size."""
-    if n == ht.shape[0]:
-        cap = 2 * n + 16
-        nt = np.empty(cap)
-        npp = np.empty(cap, dtype=np.int64)
-        ns = np.empty(cap, dtype=np.int64)
-        nt[:n] = ht[:n]
-        npp[:n] = hp[:n]
-        ns[:n] = hs[:n]
-        ht, hp, hs = nt, npp, ns
+    """Push (t, pair p, stamp s) on the binary min-heap of size n < its capacity;
+    returns the new size."""
     k = n
     while k > 0:
         up = (k - 1) // 2
@@ -131,7 +122,24 @@ def _push(ht, hp, hs, n, t, p, s):
     ht[k] = t
     hp[k] = p
     hs[k] = s
-    return ht, hp, hs, n + 1
+    return n + 1
+
+
+@nb.njit(cache=True)
+def _compact(ht, hp, hs, n, stamp):
+    """Drop the stale entries of a full heap (at most one entry per pair is current, so
+    at least half of a heap of capacity 2 P + 16 is freed); returns the new size."""
+    m = 0
+    for k in range(n):
+        if hs[k] == stamp[hp[k]]:
+            ht[m] = ht[k]
+            hp[m] = hp[k]
+            hs[m] = hs[k]
+            m += 1
+    size = 0
+    for k in range(m):  # re-heapify in place: entry k is pushed onto the prefix [0, k)
+        size = _push(ht, hp, hs, size, ht[k], hp[k], hs[k])
+    return size
 
 
 @nb.njit(cache=True)
@@ -393,14 +401,15 @@ def resolve_pair_collisions(pos0: np.ndarray, disp: np.ndarray, vel: np.ndarray,
                     worst = max(worst, (rr - r) / rr)
         ptr, inc = _incidence(n, I, Jp)
         stamp = np.zeros(npairs, dtype=np.int64)
-        ht = np.empty(npairs + 16)
-        hp = np.empty(npairs + 16, dtype=np.int64)
-        hs = np.empty(npairs + 16, dtype=np.int64)
+        hcap = 2 * npairs + 16
+        ht = np.empty(hcap)
+        hp = np.empty(hcap, dtype=np.int64)
+        hs = np.empty(hcap, dtype=np.int64)
         hn = 0
         for p in range(npairs):
             t = _pair_time(I[p], Jp[p], p0e, rate, tl, a)
             if t <= 1.0:
-                ht, hp, hs, hn = _push(ht, hp, hs, hn, t, p, 0)
+                hn = _push(ht, hp, hs, hn, t, p, 0)
         cap = EVENTS_PER_PAIR * (npairs + 1)
         events = 0
         while hn > 0 and events < cap:
@@ -422,6 +431,8 @@ def resolve_pair_collisions(pos0: np.ndarray, disp: np.ndarray, vel: np.ndarray,
                     stamp[pq] += 1
                     tq = _pair_time(I[pq], Jp[pq], p0e, rate, tl, a)
                     if tq <= 1.0:
-                        ht, hp, hs, hn = _push(ht, hp, hs, hn, tq, pq, stamp[pq])
+                        if hn == hcap:
+                            hn = _compact(ht, hp, hs, hn, stamp)
+                        hn = _push(ht, hp, hs, hn, tq, pq, stamp[pq])
     worst = max(worst, _remove_overlaps(pos0, disp, a, m, active))
     return ncoll, worst
