@@ -201,3 +201,36 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="N rows"):
         resolve_pair_collisions(s["pos0"], s["disp"][:1], s["vel"], s["omega"], s["a"],
                                 s["m"], s["J"], 1.0, 1.0, s["active"], 1.0)
+
+
+def test_rough_oblique_collision_uses_the_rule_at_the_contact():
+    """Unequal radii, masses and J, spins, e_n = 0.6, e_t = -0.4: the velocities after the
+    step are those of collide.pair_collision with the normal at the analytic contact
+    time (to 1e-14), and the remaining displacements turn by dv (1 - t) dt."""
+    from cfpd_foam.collide import pair_collision
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        ai, aj = rng.uniform(0.1, 0.5, 2)
+        dt = 0.01
+        pos = np.array([[0.0, 0, 0], [2.0, rng.uniform(-0.5, 0.5) * (ai + aj), 0.1]])
+        vel = np.array([[150.0, rng.normal(), 0], [-rng.uniform(0, 50), 0, rng.normal()]])
+        s = state(pos, vel * dt, dt, [ai, aj], rng.uniform(0.5, 2.0, 2))
+        s["J"] = rng.uniform(0.2, 0.6, 2)
+        s["omega"] = rng.normal(0, 30.0, (2, 3))
+        v0, w0 = s["vel"].copy(), s["omega"].copy()
+        t = first_contact(pos[0], pos[1], s["disp"][0], s["disp"][1], ai, aj)
+        assert 0 < t < 1
+        nvec = (pos[0] + t * s["disp"][0]) - (pos[1] + t * s["disp"][1])
+        nvec /= np.linalg.norm(nvec)
+        out = pair_collision(*v0[0], *w0[0], *v0[1], *w0[1], *nvec, ai, aj, s["m"][0],
+                             s["m"][1], s["J"][0], s["J"][1], 0.6, -0.4)
+        n, _ = run(s, e_n=0.6, e_t=-0.4, dt=dt)
+        assert n == 1
+        scale = np.abs(v0).max()
+        np.testing.assert_allclose(s["vel"][0], out[0:3], atol=1e-14 * scale)
+        np.testing.assert_allclose(s["omega"][0], out[3:6], atol=1e-14 * np.abs(out).max())
+        np.testing.assert_allclose(s["vel"][1], out[6:9], atol=1e-14 * scale)
+        np.testing.assert_allclose(s["omega"][1], out[9:12], atol=1e-14 * np.abs(out).max())
+        np.testing.assert_allclose(s["disp"], vel * dt + (s["vel"] - v0) * (1 - t) * dt,
+                                   atol=1e-13 * scale * dt)
