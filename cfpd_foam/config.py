@@ -36,6 +36,7 @@ import numpy as np
 
 from .distributions import DISTRIBUTIONS, Distribution
 from .particles import PATCH_ACTIONS
+from .physics.pairs.base import pair_terms
 from .physics.parts import drag_corrections, force_terms
 from .settings_types import (
     Bad,
@@ -176,6 +177,10 @@ class TrackConfig:
     driver: str = "auto"
     forces: tuple[tuple[str, dict], ...] = ()
     drag: tuple[tuple[str, dict], ...] = ()
+    pair_forces: tuple[tuple[str, dict], ...] = ()
+    collisions: bool = False
+    restitution: float = 1.0
+    tangential_restitution: float = 1.0
     case: Path = field(default=Path("."), compare=False)
     source: str = field(default="", compare=False)
     notes: tuple[str, ...] = field(default=(), compare=False)
@@ -325,7 +330,16 @@ SCHEMA: tuple[Entry, ...] = (
        "particles (evenly spaced ids)", integer(0), "max_track_particles"),
     _e("driver", "auto", "", "auto | fused (each particle's steps back to back: particles "
        "that do not interact) | lockstep (all particles one step at a time); auto = fused "
-       "while no interaction part is on", word(DRIVER_CHOICES)),
+       "while no interaction part (pairForces, collisions) is on, else lockstep",
+       word(DRIVER_CHOICES)),
+    _e("collisions.enabled", "false", "", "collisions between particles during each step "
+       "(chapter Eqs. 42-50; rough inelastic spheres, resolved in time order; lockstep)",
+       boolean, "collisions"),
+    _e("collisions.restitution", "1", "", "normal restitution e_n in [0, 1] of the "
+       "particle-particle collisions", number(0.0, False, hi=1.0), "restitution"),
+    _e("collisions.tangentialRestitution", "1", "", "tangential restitution e_t in "
+       "[-1, 1]: +1 smooth (no friction), 0 sticking, -1 rough and elastic",
+       number(-1.0, False, hi=1.0), "tangential_restitution"),
 )
 
 
@@ -344,7 +358,8 @@ def _part_entries(section: str, parts: dict, label: str) -> tuple[Entry, ...]:
 
 
 SCHEMA = (SCHEMA + _part_entries("forces", force_terms(), "")
-          + _part_entries("drag", drag_corrections(), "drag."))
+          + _part_entries("drag", drag_corrections(), "drag.")
+          + _part_entries("pairForces", pair_terms(), "pairForces."))
 
 _ENTRIES = {e.key: e for e in SCHEMA}
 # the sub-dictionaries of the top level, in schema order (``patches`` is read by its rules)
@@ -462,6 +477,13 @@ output
 
 driver          auto;       // auto | fused | lockstep (all particles one step at a time)
 
+collisions                  // between particles, during each step (lockstep driver)
+{
+    enabled     false;
+    restitution 1;          // normal e_n in [0, 1]
+    tangentialRestitution 1;    // e_t in [-1, 1]: 1 smooth, 0 sticking, -1 rough elastic
+}
+
 @FORCES@
 // ************************************************************************* //
 """
@@ -478,6 +500,9 @@ def _parts_example(section: str, comment: str, parts: dict) -> str:
         lines.append(f"        enabled     {on};{' ' * max(1, 8 - len(on))}// {part.help}")
         for p in part.params:
             unit = f" [{p.unit}]" if p.unit else ""
+            if p.default is None:   # required once the part is on: no default to show
+                lines.append(f"        // {p.name:<8s} ...;     // (required){unit} {p.help}")
+                continue
             lines.append(f"        {p.name:<11s} {p.default};{' ' * max(1, 8 - len(p.default))}"
                          f"//{unit} {p.help}")
         lines.append("    }")
@@ -488,7 +513,9 @@ def _parts_example(section: str, comment: str, parts: dict) -> str:
 EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace(
     "@FORCES@\n",
     _parts_example("forces", "force and torque terms Q^p (Eq. 8)", force_terms()) + "\n"
-    + _parts_example("drag", "corrections of the Stokes drag 6 pi mu a", drag_corrections()))
+    + _parts_example("drag", "corrections of the Stokes drag 6 pi mu a", drag_corrections())
+    + "\n" + _parts_example("pairForces", "forces between particles (lockstep driver)",
+                            pair_terms()))
 
 
 # --------------------------------------------------------------------------------------
@@ -816,10 +843,12 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
     top = {_ENTRIES[k].attr: get(k) for k in _TOP}
     top.update(delta_t=delta_t, end_time=end_time, write_interval=write_interval,
                max_steps=max_steps, gravity=gravity)
+    top.update({_ENTRIES[k].attr: get(k) for k in _ENTRIES if k.startswith("collisions.")})
     return TrackConfig(
         **top, injection=injection, particle=particle, fluid=fluid, patches=patches,
         output=output, forces=_forces(ctx, get, vals, top["model"]),
-        drag=_drag(ctx, get, vals, top["model"]), case=case,
+        drag=_drag(ctx, get, vals, top["model"]),
+        pair_forces=_pair_forces(ctx, get, vals, top), case=case,
         source=str(file) if exists else "defaults", notes=tuple(notes),
     )
 
@@ -862,6 +891,38 @@ def _drag(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
                     "Switch it off or change 'model'.")
             continue
         out.append((name, {p.name: get(f"drag.{name}.{p.name}") for p in part.params}))
+    return tuple(out)
+
+
+def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
+                 ) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """The enabled pair force terms with their parameter values, in registry order;
+    checks that the model and the driver allow interactions."""
+    out = []
+    model = top["model"]
+    for name, part in pair_terms().items():
+        key = f"pairForces.{name}.enabled"
+        if not get(key):
+            continue
+        if model not in part.models:
+            raise ConfigError(
+                f"{ctx.where(key)}: entry '{key}': the pair term {name} applies to model "
+                f"{' or '.join(part.models)}, not {model}. {ctx.fix(key)} Switch it off "
+                "or change 'model'.")
+        out.append((name, {p.name: get(f"pairForces.{name}.{p.name}") for p in part.params}))
+    interacting = bool(out) or top["collisions"]
+    if interacting and model == "tracer":
+        key = "collisions.enabled" if top["collisions"] else f"pairForces.{out[0][0]}.enabled"
+        raise ConfigError(
+            f"{ctx.where(key)}: entry '{key}': tracers are points that follow the flow and "
+            f"do not interact. {ctx.fix(key)} Switch it off, or use model inertial or "
+            "brownian.")
+    if interacting and top["driver"] == "fused":
+        key = "collisions.enabled" if top["collisions"] else f"pairForces.{out[0][0]}.enabled"
+        raise ConfigError(
+            f"{ctx.where('driver')}: entry 'driver' is fused, but '{key}' is on: pair forces "
+            "and collisions need every particle at the same step. Set 'driver' to lockstep "
+            "or auto.")
     return tuple(out)
 
 

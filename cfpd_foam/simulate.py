@@ -17,7 +17,7 @@ import numpy as np
 
 from . import config as cfgmod
 from .distributions import sample_property
-from .drivers import RunSetup, advance, pack_terms, setup_run
+from .drivers import CollisionSetup, PairSetup, RunSetup, advance, pack_terms, setup_run
 from .drivers.kernels import step_coefficients
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
@@ -33,6 +33,7 @@ from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, PATCH_ACTION_NAMES, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
+from .physics.pairs.base import pair_terms
 from .physics.parts import RunContext, drag_corrections
 from .physics.resistance import relaxation_time, stokes_drag
 
@@ -189,9 +190,11 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       wall_bounds=wall_face_bounds(mesh), faxen=cfg.faxen,
                       rotation=cfg.rotation and cfg.model != "tracer",
                       brownian_torque=cfg.brownian_torque, J=SOLID_SPHERE_J,
-                      driver="fused" if cfg.driver == "auto" else cfg.driver,
-                      drag_factor=drag_factor,
-                      schiller_naumann="schillerNaumann" in per_step_drag, plane_axis=ax)
+                      driver=run_driver(cfg), drag_factor=drag_factor,
+                      schiller_naumann="schillerNaumann" in per_step_drag, plane_axis=ax,
+                      pairs=run_pairs(cfg, float(a.max()) if a.size else 0.0),
+                      collisions=(CollisionSetup(cfg.restitution, cfg.tangential_restitution,
+                                                 SOLID_SPHERE_J) if cfg.collisions else None))
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -218,6 +221,29 @@ def run_terms(cfg: cfgmod.TrackConfig) -> dict[str, np.ndarray]:
     ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
                      temperature=cfg.temperature)
     return pack_terms(dict(cfg.forces), ctx)
+
+
+def run_driver(cfg: cfgmod.TrackConfig) -> str:
+    """The driver of the run: the setting, or for 'auto' lockstep when an interaction
+    part (pair forces, collisions) is on and fused otherwise."""
+    if cfg.driver != "auto":
+        return cfg.driver
+    return "lockstep" if (cfg.pair_forces or cfg.collisions) else "fused"
+
+
+def run_pairs(cfg: cfgmod.TrackConfig, a_max: float) -> PairSetup | None:
+    """The packed pair force terms of the run (None without any), their largest reach
+    [m] for particles of radius <= a_max [m], keyed by the run's seed."""
+    if not cfg.pair_forces or cfg.model == "tracer":
+        return None
+    reg = pair_terms()
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    names = tuple(name for name, _ in cfg.pair_forces)
+    pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t), np.float64)
+                 for name, values in cfg.pair_forces)
+    reach = max(float(reg[name].reach(values, a_max)) for name, values in cfg.pair_forces)
+    return PairSetup(names, pars, reach, int(cfg.seed))
 
 
 def run_drag(cfg: cfgmod.TrackConfig, particles: ParticleSet) -> tuple[np.ndarray, set]:

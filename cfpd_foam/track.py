@@ -326,6 +326,7 @@ def _resume(job, ck, meta: dict, path: Path) -> None:
         getattr(p, f.name)[...] = getattr(ck.particles, f.name)
     job.setup.gap[...] = ck.gap
     job.setup.stats[...] = ck.stats
+    job.setup.interaction_stats.update(ck.meta.get("interaction_stats", {}))
     if not np.array_equal(job.setup.scheme, ck.scheme):
         raise CheckpointError(f"{path}: its integration schemes differ from this run's; "
                               "start a new run.")

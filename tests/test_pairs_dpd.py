@@ -47,8 +47,8 @@ def temperature(dt: float, duration: float = 40.0) -> tuple[float, float]:
     def forces(step):
         I, J = candidate_pairs(pos, a, active, reach)
         f = np.zeros((n, 3))
-        sum_pair_forces(DPDRepulsion.kernel, pc, pos, vel, a, I, J, 0, step, f)
-        sum_pair_forces(DPDThermostat.kernel, pt, pos, vel, a, I, J, 7, step, f)
+        sum_pair_forces(DPDRepulsion.kernel, pc, pos, vel, a, I, J, 0, step, f, np.arange(n))
+        sum_pair_forces(DPDThermostat.kernel, pt, pos, vel, a, I, J, 7, step, f, np.arange(n))
         return f
 
     f = forces(0)

@@ -44,7 +44,7 @@ def run_cluster(dt_tau, steps=10_000):
     def forces():
         I, J = candidate_pairs(pos, a, active, reach)
         f = np.zeros((n, 3))
-        sum_pair_forces(LennardJones.kernel, par, pos, vel, a, I, J, 0, 0, f)
+        sum_pair_forces(LennardJones.kernel, par, pos, vel, a, I, J, 0, 0, f, np.arange(n))
         return f, sum_pair_energy(LennardJones.energy, par, pos, a, I, J)
 
     f, u = forces()

@@ -21,12 +21,13 @@ from ..particles import SOLID_SPHERE_J, ParticleSet
 from ..patches import contact_mask, patch_interactions
 from ..physics.parts import RunContext, force_terms
 from .build import KernelSpec, kernels_for, spec_for
+from .interactions import CollisionSetup, PairSetup, collide_step, pair_forces
 from .kernels import N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
 
 DRIVERS = ("fused", "lockstep")
 
-__all__ = ["DRIVERS", "RunSetup", "N_STATS", "STAT_NAMES", "advance", "advance_particles",
-           "pack_terms", "setup_run"]
+__all__ = ["DRIVERS", "CollisionSetup", "PairSetup", "RunSetup", "N_STATS", "STAT_NAMES",
+           "advance", "advance_particles", "pack_terms", "setup_run"]
 
 
 @dataclass
@@ -42,6 +43,10 @@ class RunSetup:
     per-step finite-Re drag correction.
     plane_axis: -1 (3-D), or the axis (0, 1, 2) normal to a 2-D case's plane, along which
     every step's displacement and velocity are zeroed.
+    pairs: the pair force terms, collisions: particle-particle collisions (None: off;
+    either needs the lockstep driver); interaction_stats: their counters
+    (pair_collisions, max_overlap relative to a_i + a_j, collisions_uncorrected,
+    max_candidate_pairs).
     """
 
     dt: float
@@ -68,7 +73,18 @@ class RunSetup:
     drag_factor: np.ndarray | None = None
     schiller_naumann: bool = False
     plane_axis: int = -1
+    pairs: PairSetup | None = None
+    collisions: CollisionSetup | None = None
+    interaction_stats: dict = field(default_factory=lambda: {
+        "pair_collisions": 0, "max_overlap": 0.0, "collisions_uncorrected": 0,
+        "max_candidate_pairs": 0})
     spec: KernelSpec = field(init=False)
+
+    @property
+    def interacting(self) -> bool:
+        """Whether any interaction part (pair forces, collisions) is on."""
+        return bool((self.pairs is not None and self.pairs.names)
+                    or self.collisions is not None)
 
     def __post_init__(self) -> None:
         tracer = self.scheme == SCHEME_TRACER
@@ -77,11 +93,20 @@ class RunSetup:
                              "not both")
         self.spec = spec_for(self.terms, bool(tracer.any()), self.rotation,
                              self.schiller_naumann)
+        if self.interacting and self.driver != "lockstep":
+            raise ValueError("pair forces and collisions need the lockstep driver")
+        if self.interacting and tracer.any():
+            raise ValueError("tracers do not interact: pair forces and collisions need "
+                             "finite particles (model inertial or brownian)")
 
-    def counters(self) -> dict[str, int]:
-        """Totals of the engine counters, by name (``kernels.STAT_NAMES``)."""
+    def counters(self) -> dict[str, int | float]:
+        """Totals of the engine counters, by name (``kernels.STAT_NAMES``), and the
+        interaction counters when an interaction part is on."""
         tot = self.stats.sum(axis=0)
-        return {name: int(tot[k]) for k, name in enumerate(STAT_NAMES)}
+        out: dict[str, int | float] = {name: int(tot[k]) for k, name in enumerate(STAT_NAMES)}
+        if self.interacting:
+            out.update(self.interaction_stats)
+        return out
 
 
 def pack_terms(enabled: dict[str, dict], ctx: RunContext) -> dict[str, np.ndarray]:
@@ -105,7 +130,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               rotation: bool = True, brownian_torque: bool = True,
               J: float = SOLID_SPHERE_J, driver: str = "fused",
               drag_factor: np.ndarray | None = None, schiller_naumann: bool = False,
-              plane_axis: int = -1) -> RunSetup:
+              plane_axis: int = -1, pairs: PairSetup | None = None,
+              collisions: CollisionSetup | None = None) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -126,6 +152,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
         schiller_naumann: correct the drag per step by f(Re_p) (Schiller-Naumann).
         plane_axis: -1, or the axis normal to the plane of a 2-D case (0, 1, 2): the
             particles' motion along it is zeroed (``foam.plane_axis``).
+        pairs, collisions: the interaction parts (``drivers.interactions``; lockstep).
     """
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
@@ -162,7 +189,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     wall_reach=float(wall_reach), wall_bounds=wall_bounds,
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
                     driver=driver, drag_factor=drag_factor,
-                    schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis))
+                    schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis),
+                    pairs=pairs, collisions=collisions)
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
@@ -190,7 +218,7 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
         if s.driver == "fused":
             k.advance_fused(*args)
         else:
-            _advance_lockstep_sorted(k, args, order)
+            _advance_lockstep_sorted(k, args, order, mesh, p.id, s)
 
 
 # the per-particle arguments of the kernels (positions in their argument tuple), which the
@@ -199,13 +227,16 @@ _LOCKSTEP_INOUT = (7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 24)   # r v omega q cell
 _LOCKSTEP_IN = (5, 6, 17, 18, 19, 20)                          # fconst coef a m rho scheme
 
 
-def _advance_lockstep_sorted(k, args, order: np.ndarray) -> None:
+def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, ids: np.ndarray,
+                             setup: RunSetup) -> None:
     """Step all particles together, on copies of the particle arrays gathered into tet
-    order, then scatter the results back.  A lockstep step visits every particle once per
-    step; with the particles' ~20 state arrays in index order and their tets in tet order
-    each visit missed the cache about once per array (~1 us per particle-step at
-    N = 2e4); gathered, consecutive particles are neighbours in memory and in the mesh.
-    The arithmetic per particle is unchanged, so the results are bit-identical."""
+    order, then scatter the results back.  Each step: the pair forces from the state at
+    its start, the step of every particle (``kernels.lockstep_step``), the collisions
+    during it.  A lockstep step visits every particle once per step; with the particles'
+    ~20 state arrays in index order and their tets in tet order each visit missed the
+    cache about once per array (~1 us per particle-step at N = 2e4); gathered,
+    consecutive particles are neighbours in memory and in the mesh.  The arithmetic per
+    particle is unchanged, so the results are bit-identical."""
     n = order.shape[0]
     a = list(args)
     for j in _LOCKSTEP_INOUT + _LOCKSTEP_IN:
@@ -214,9 +245,24 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray) -> None:
         am, m, rho, scheme, n_steps, t0, _order, stats = a
     dt = R[2]
     interaction = np.zeros((n, 6))
+    pairs, col, st = setup.pairs, setup.collisions, setup.interaction_stats
+    if pairs is not None and pairs.names:
+        ids_o = np.ascontiguousarray(ids[order])
+        work = np.empty((n, 3))
+        step0 = int(round(t0 / dt))
     for s in range(n_steps):
+        if pairs is not None and pairs.names:
+            npairs = pair_forces(pairs, r, v, am, fate, ids_o, step0 + s, interaction, work)
+            st["max_candidate_pairs"] = max(st["max_candidate_pairs"], npairs)
+        if col is not None:
+            r0 = r.copy()
         k.lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell,
                         fate, patch, t_fate, rng, gap, am, m, rho, scheme, t0 + s * dt, stats)
+        if col is not None:
+            nc, worst, kept = collide_step(col, mesh, r0, r, v, omega, am, m, fate, cell, dt)
+            st["pair_collisions"] += nc
+            st["max_overlap"] = max(st["max_overlap"], worst)
+            st["collisions_uncorrected"] += kept
     for j in _LOCKSTEP_INOUT:
         args[j][order] = a[j]
 

@@ -141,7 +141,8 @@ class RunRecorder:
             self.write_pvd(k)
             meta = {**self.meta, "k": int(k), "t": float(t),
                     "step": int(self.sch.steps_done[k]), "reason": reason,
-                    "timings": timings or self.timings_before}
+                    "timings": timings or self.timings_before,
+                    "interaction_stats": dict(job.setup.interaction_stats)}
             write_checkpoint(path, job.particles, job.setup.gap, job.setup.stats,
                              job.setup.scheme, meta)
         except OSError as exc:

@@ -20,7 +20,7 @@ __all__ = ["sum_pair_forces", "sum_pair_energy"]
 @nb.njit(cache=True)
 def sum_pair_forces(kernel, par, pos: np.ndarray, vel: np.ndarray, a: np.ndarray,
                     I: np.ndarray, J: np.ndarray, seed: int, step: int,
-                    force: np.ndarray) -> None:
+                    force: np.ndarray, ids: np.ndarray) -> None:
     """Add the pair term's force of every pair (I[p], J[p]) to ``force``, in place.
 
     Args:
@@ -31,6 +31,8 @@ def sum_pair_forces(kernel, par, pos: np.ndarray, vel: np.ndarray, a: np.ndarray
         I, J: (P,) int64 pairs (``cells.candidate_pairs`` with the term's reach).
         seed, step: key of the pair random numbers (``pairs.random.pair_normal``).
         force: (N, 3) float64 [N], accumulated (+f on I[p], -f on J[p]).
+        ids: (N,) int64 the particles' ids, which key the pair random numbers (so that
+            they do not depend on the order of the arrays).
     """
     for p in range(I.shape[0]):
         i = I[p]
@@ -41,7 +43,7 @@ def sum_pair_forces(kernel, par, pos: np.ndarray, vel: np.ndarray, a: np.ndarray
         r = math.sqrt(dx * dx + dy * dy + dz * dz)
         if r == 0.0:
             continue
-        xi = pair_normal(seed, step, i, j)
+        xi = pair_normal(seed, step, ids[i], ids[j])
         fx, fy, fz = kernel(par, a[i], a[j], dx, dy, dz, r, vel[i, 0] - vel[j, 0],
                             vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2], xi)
         force[i, 0] += fx

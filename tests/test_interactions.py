@@ -1,0 +1,149 @@
+"""Tests of cfpd_foam.drivers.interactions: the pair forces and the collisions of the
+lockstep driver, on the bundled pipe (real OpenFOAM output), through ``drivers.advance``
+(the engine's own path), and the settings that switch them on.
+
+Each engine test has a closed-form expectation for one step and checks that it fails
+when the interaction is left out.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfpd_foam import config as cfgmod
+from cfpd_foam.drivers import CollisionSetup, PairSetup, advance, setup_run
+from cfpd_foam.flow import sample
+from cfpd_foam.integrators import SCHEME_EXACT, SCHEME_OVERDAMPED
+from cfpd_foam.mesh import locate
+from cfpd_foam.particles import ACTIVE, SOLID_SPHERE_J, make_particles
+from cfpd_foam.physics.pairs.forces import DPDRepulsion
+from cfpd_foam.physics.parts import RunContext
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _pair(mesh, centre, sep, a, rho_p, axis=1):
+    """Two spheres of radius a [m] at centre -+ sep/2 along ``axis``."""
+    e = np.zeros(3)
+    e[axis] = 0.5 * sep
+    r = np.array([centre - e, centre + e])
+    return make_particles(r, np.full(2, a), np.full(2, rho_p), locate(mesh, r), seed=3)
+
+
+def _setup(mesh, p, flow, dt, scheme, **kw):
+    return setup_run(mesh, p, dt=dt, mu=flow.mu, rho_f=flow.rho,
+                     scheme=np.full(p.n, scheme, np.int8), faxen=False, rotation=False,
+                     driver="lockstep", **kw)
+
+
+def test_pair_force_enters_the_step(pipe_loaded):
+    """Overdamped spheres (dt/tau_p ~ 1000), no gravity, no noise: one step moves each by
+    (U(r) + F/beta) dt exactly, with F the DPD soft repulsion a_ij (1 - r/r_c) along the
+    line of centres at the start of the step (+F on one, -F on the other).  Without the
+    pair term the step is U dt, off by F dt/beta = 4.4 % of the separation."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    a, sep, rc, amp, dt = 2e-6, 6e-6, 10e-6, 1e-9, 1e-3
+    p = _pair(mesh, np.array([3e-3, 0.0, 1e-4]), sep, a, 1050.0)
+    r0 = p.r.copy()
+    U0, _ = sample(mesh, flow, p.cell, p.r)
+    ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=(0.0, 0.0, 0.0), temperature=0.0)
+    par = DPDRepulsion.pack({"a": amp, "rc": rc}, ctx, dt)
+    pairs = PairSetup(("dpdRepulsion",), (par,), DPDRepulsion.reach({"rc": rc}, a), 1)
+    s = _setup(mesh, p, flow, dt, SCHEME_OVERDAMPED, pairs=pairs)
+    advance(mesh, flow, p, s, 1)
+    beta = 6 * np.pi * flow.mu * a
+    d = r0[1] - r0[0]
+    f1 = amp * (1 - np.linalg.norm(d) / rc) * d / np.linalg.norm(d)   # on particle 1
+    expect = r0 + U0 * dt + np.array([-f1, f1]) * dt / beta
+    assert np.all(p.fate == ACTIVE)
+    # the only rounding is in the sums of the step: 1e-15 of the 3e-3 m coordinates
+    np.testing.assert_allclose(p.r, expect, rtol=0, atol=1e-14)
+    assert np.linalg.norm(f1) * dt / beta > 0.04 * sep   # the term is not negligible
+    assert s.counters()["max_candidate_pairs"] == 1
+
+
+@pytest.mark.parametrize("e_n", [1.0, 0.5])
+def test_head_on_collision_in_the_pipe(pipe_loaded, e_n):
+    """Two heavy spheres (tau_p = 8.9 s >> dt = 1e-4 s, so drag changes their velocity by
+    dt/tau_p = 1.1e-5 per step) meet head-on across the flow at 0.1 m/s each: after the step
+    the normal relative velocity is -e_n times the one before and the total momentum is
+    kept, both to 1e-4 (drag and the 1e-3 m/s of the flow's difference over 60 um);
+    the separation at the end is at least the sum of radii (no overlap).  Without
+    collisions the spheres pass into each other."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    a, dt, V = 20e-6, 1e-4, 0.1
+    rho_p = 1e8          # tau_p = 2 rho_p a^2 / (9 mu) = 8.9 s for mu = 1e-3
+    centre = np.array([3e-3, 0.0, 0.0])
+    results = {}
+    for collide in (True, False):
+        p = _pair(mesh, centre, 2 * a + 1.2 * V * dt, a, rho_p)   # they touch at 0.6 dt
+        p.v[:] = [[0.0, V, 0.0], [0.0, -V, 0.0]]
+        col = CollisionSetup(e_n, 1.0, SOLID_SPHERE_J) if collide else None
+        s = _setup(mesh, p, flow, dt, SCHEME_EXACT, collisions=col)
+        advance(mesh, flow, p, s, 1)
+        results[collide] = (p.r.copy(), p.v.copy(), s.counters())
+    r, v, c = results[True]
+    g_after = (v[0] - v[1])[1]
+    np.testing.assert_allclose(g_after, -e_n * 2 * V, rtol=1e-4)
+    np.testing.assert_allclose(v.sum(axis=0)[1], 0.0, atol=1e-4 * V)
+    assert np.linalg.norm(r[1] - r[0]) >= 2 * a * (1 - 1e-12)
+    assert c["pair_collisions"] == 1
+    r_free, v_free, c_free = results[False]
+    assert np.linalg.norm(r_free[1] - r_free[0]) < 2 * a     # overlapping without
+    assert (v_free[0] - v_free[1])[1] > 0
+
+
+def test_interaction_settings_are_checked(pipe_case):
+    """Collisions for tracers, or pair forces with the fused driver, are errors that name
+    the entry; 'auto' picks the lockstep driver when an interaction is on."""
+    with pytest.raises(cfgmod.ConfigError, match="collisions.enabled.*tracers"):
+        cfgmod.load_config(pipe_case, {"model": "tracer", "collisions.enabled": "true"})
+    with pytest.raises(cfgmod.ConfigError, match="'driver' is fused.*lockstep"):
+        cfgmod.load_config(pipe_case, {"model": "inertial", "driver": "fused",
+                                       "pairForces.dlvo.enabled": "true"})
+    from cfpd_foam.simulate import run_driver
+
+    cfg = cfgmod.load_config(pipe_case, {"model": "inertial", "collisions.enabled": "true",
+                                         "collisions.restitution": "0.3"})
+    assert run_driver(cfg) == "lockstep" and cfg.restitution == 0.3
+    with pytest.raises(cfgmod.ConfigError, match="restitution"):
+        cfgmod.load_config(pipe_case, {"collisions.restitution": "1.5"})
+
+
+@pytest.mark.slow
+def test_dense_cloud_with_collisions_end_to_end(pipe_case, tmp_path):
+    """3000 spheres of 20 um injected at random in a box (volume fraction 7 %, so many
+    overlap at the start), carried by the pipe flow with collisions (e_n = 0.5): the run
+    counts collisions, keeps every particle, and ends with no two spheres overlapping
+    (checked on the final state in trajectories.h5 with a brute-force distance test)."""
+    import shutil
+
+    from cfpd_foam.io.h5md import read_state
+
+    case = tmp_path / "pipe"
+    shutil.copytree(pipe_case, case, ignore=shutil.ignore_patterns("postProcessing"))
+    sets = ["model=inertial", "nParticles=3000", "endTime=0.02", "writeInterval=0.01",
+            "deltaT=1e-3", "injection.type=box", "injection.min=(1e-3 -0.3e-3 -0.3e-3)",
+            "injection.max=(1.5e-3 0.3e-3 0.3e-3)", "particle.diameter=20e-6",
+            "particle.density=2500", "collisions.enabled=true", "collisions.restitution=0.5"]
+    cmd = [sys.executable, "-m", "cfpd_foam", "track", str(case), "--no-report", "--name", "c"]
+    for x in sets:
+        cmd += ["--set", x]
+    subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+    run = case / "postProcessing" / "cfpd" / "c"
+    eng = json.loads((run / "summary.json").read_text())["engine"]
+    assert eng["driver"] == "lockstep" and eng["pair_collisions"] > 100
+    assert eng["max_overlap"] > 0.1            # there were overlaps to remove
+    st = read_state(run / "trajectories.h5")
+    p = st[0] if isinstance(st, tuple) else st
+    assert p.n == 3000 and np.all(p.fate == ACTIVE)
+    d = np.linalg.norm(p.r[:, None, :] - p.r[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    contact = p.a[:, None] + p.a[None, :]
+    assert (d / contact).min() >= 1 - 1e-9
