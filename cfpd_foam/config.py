@@ -178,6 +178,12 @@ class TrackConfig:
     forces: tuple[tuple[str, dict], ...] = ()
     drag: tuple[tuple[str, dict], ...] = ()
     pair_forces: tuple[tuple[str, dict], ...] = ()
+    hydrodynamics: bool = False
+    hydro_interactions: bool = True
+    hydro_wall_hindrance: bool = False
+    hydro_level: str = "FT"
+    hydro_sqrt_method: str = "auto"
+    hydro_lanczos_tol: float = 1e-6
     collisions: bool = False
     restitution: float = 1.0
     tangential_restitution: float = 1.0
@@ -332,6 +338,24 @@ SCHEMA: tuple[Entry, ...] = (
        "that do not interact) | lockstep (all particles one step at a time); auto = fused "
        "while no interaction part (pairForces, collisions) is on, else lockstep",
        word(DRIVER_CHOICES)),
+    _e("hydrodynamics.enabled", "false", "", "many-body hydrodynamics (chapter Eqs. 25-27): "
+       "the grand mobility of all particles in each overdamped step (integrator overdamped "
+       "or auto with deltaT >> tau_p; lockstep)", boolean, "hydrodynamics"),
+    _e("hydrodynamics.interactions", "true", "", "true: the Rotne-Prager-Yamakawa grand "
+       "mobility of all particles (translation-rotation couplings, overlapping spheres); "
+       "false: each particle's self mobility only (with wallHindrance)", boolean,
+       "hydro_interactions"),
+    _e("hydrodynamics.wallHindrance", "false", "", "the self mobility near the nearest wall "
+       "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation) with its "
+       "drift kT dmu/dh; walls within the wall lists' reach of the particle",
+       boolean, "hydro_wall_hindrance"),
+    _e("hydrodynamics.level", "FT", "", "FT (forces and torques); the FTS level (stresslets, "
+       "the ambient strain) is not available yet", word(("FT",)), "hydro_level"),
+    _e("hydrodynamics.sqrtMethod", "auto", "", "Brownian factor B (B B^T = M): cholesky | "
+       "lanczos (Krylov square root) | auto (Cholesky up to 150 particles)",
+       word(("auto", "cholesky", "lanczos")), "hydro_sqrt_method"),
+    _e("hydrodynamics.lanczosTol", "1e-6", "", "relative tolerance of the Lanczos square "
+       "root", number(0.0, hi=0.5), "hydro_lanczos_tol"),
     _e("collisions.enabled", "false", "", "collisions between particles during each step "
        "(chapter Eqs. 42-50; rough inelastic spheres, resolved in time order; lockstep)",
        boolean, "collisions"),
@@ -476,6 +500,16 @@ output
 }
 
 driver          auto;       // auto | fused | lockstep (all particles one step at a time)
+
+hydrodynamics               // many-body hydrodynamics, overdamped steps (lockstep driver)
+{
+    enabled     false;
+    interactions true;      // RPY grand mobility of all particles (false: self only)
+    wallHindrance false;    // self mobility near the nearest wall, with its drift
+    level       FT;
+    sqrtMethod  auto;       // auto | cholesky | lanczos
+    lanczosTol  1e-6;
+}
 
 collisions                  // between particles, during each step (lockstep driver)
 {
@@ -843,7 +877,8 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
     top = {_ENTRIES[k].attr: get(k) for k in _TOP}
     top.update(delta_t=delta_t, end_time=end_time, write_interval=write_interval,
                max_steps=max_steps, gravity=gravity)
-    top.update({_ENTRIES[k].attr: get(k) for k in _ENTRIES if k.startswith("collisions.")})
+    top.update({_ENTRIES[k].attr: get(k) for k in _ENTRIES
+                if k.startswith(("collisions.", "hydrodynamics."))})
     return TrackConfig(
         **top, injection=injection, particle=particle, fluid=fluid, patches=patches,
         output=output, forces=_forces(ctx, get, vals, top["model"]),
@@ -910,15 +945,17 @@ def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
                 f"{' or '.join(part.models)}, not {model}. {ctx.fix(key)} Switch it off "
                 "or change 'model'.")
         out.append((name, {p.name: get(f"pairForces.{name}.{p.name}") for p in part.params}))
-    interacting = bool(out) or top["collisions"]
+    interacting = bool(out) or top["collisions"] or top["hydrodynamics"]
+    first = ("collisions.enabled" if top["collisions"] else "hydrodynamics.enabled"
+             if top["hydrodynamics"] else f"pairForces.{out[0][0]}.enabled" if out else "")
     if interacting and model == "tracer":
-        key = "collisions.enabled" if top["collisions"] else f"pairForces.{out[0][0]}.enabled"
+        key = first
         raise ConfigError(
             f"{ctx.where(key)}: entry '{key}': tracers are points that follow the flow and "
             f"do not interact. {ctx.fix(key)} Switch it off, or use model inertial or "
             "brownian.")
     if interacting and top["driver"] == "fused":
-        key = "collisions.enabled" if top["collisions"] else f"pairForces.{out[0][0]}.enabled"
+        key = first
         raise ConfigError(
             f"{ctx.where('driver')}: entry 'driver' is fused, but '{key}' is on: pair forces "
             "and collisions need every particle at the same step. Set 'driver' to lockstep "

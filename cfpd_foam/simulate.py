@@ -17,7 +17,15 @@ import numpy as np
 
 from . import config as cfgmod
 from .distributions import sample_property
-from .drivers import CollisionSetup, PairSetup, RunSetup, advance, pack_terms, setup_run
+from .drivers import (
+    CollisionSetup,
+    HydroSetup,
+    PairSetup,
+    RunSetup,
+    advance,
+    pack_terms,
+    setup_run,
+)
 from .drivers.kernels import step_coefficients
 from .flow import FrozenFlow, sample
 from .foam import LoadedCase
@@ -29,7 +37,7 @@ from .inject import (
     inject_positions,
     read_positions,
 )
-from .integrators import SCHEME_EXACT, SCHEME_TRACER, choose_scheme
+from .integrators import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_TRACER, choose_scheme
 from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, PATCH_ACTION_NAMES, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
@@ -194,7 +202,8 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       schiller_naumann="schillerNaumann" in per_step_drag, plane_axis=ax,
                       pairs=run_pairs(cfg, float(a.max()) if a.size else 0.0),
                       collisions=(CollisionSetup(cfg.restitution, cfg.tangential_restitution,
-                                                 SOLID_SPHERE_J) if cfg.collisions else None))
+                                                 SOLID_SPHERE_J) if cfg.collisions else None),
+                      hydro=run_hydro(cfg, scheme, kT, terms))
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -228,7 +237,35 @@ def run_driver(cfg: cfgmod.TrackConfig) -> str:
     part (pair forces, collisions) is on and fused otherwise."""
     if cfg.driver != "auto":
         return cfg.driver
-    return "lockstep" if (cfg.pair_forces or cfg.collisions) else "fused"
+    return ("lockstep" if (cfg.pair_forces or cfg.collisions or cfg.hydrodynamics)
+            else "fused")
+
+
+def run_hydro(cfg: cfgmod.TrackConfig, scheme: np.ndarray, kT: float,
+              terms: dict) -> HydroSetup | None:
+    """The hydrodynamics of the run (None when off); refuses, with the entries to change,
+    a run whose particles are not all overdamped or that has non-constant force terms."""
+    if not cfg.hydrodynamics:
+        return None
+    from .physics.hydro.options import HydroOptions
+    from .physics.parts import force_terms
+
+    where = f"{cfg.source}: entry 'hydrodynamics.enabled'"
+    if scheme.size and not np.all(scheme == SCHEME_OVERDAMPED):
+        raise cfgmod.ConfigError(
+            f"{where}: hydrodynamic interactions are built for overdamped steps (deltaT >> "
+            f"tau_p), but {int((scheme != SCHEME_OVERDAMPED).sum())} of {scheme.size} "
+            "particles resolve their inertia at this deltaT. Set 'integrator overdamped', "
+            "or a larger 'deltaT', or switch hydrodynamics off.")
+    other = [t for t in terms if not force_terms()[t].constant]
+    if other:
+        raise cfgmod.ConfigError(
+            f"{where}: with hydrodynamics only constant force terms (gravity) and "
+            f"pairForces apply; switch off {', '.join('forces.' + t for t in other)}.")
+    opts = HydroOptions(level=cfg.hydro_level, interactions=cfg.hydro_interactions,
+                        wall_hindrance=cfg.hydro_wall_hindrance,
+                        sqrt_method=cfg.hydro_sqrt_method, lanczos_tol=cfg.hydro_lanczos_tol)
+    return HydroSetup(opts, float(kT))
 
 
 def run_pairs(cfg: cfgmod.TrackConfig, a_max: float) -> PairSetup | None:

@@ -11,4 +11,4 @@ for c in pipe channel; do
     fi
 done
 .venv/bin/ruff check .
-.venv/bin/python -m pytest -ra "$@"
+.venv/bin/python -m pytest -ra --durations=30 "$@"

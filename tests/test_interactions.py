@@ -17,11 +17,13 @@ import numpy as np
 import pytest
 
 from cfpd_foam import config as cfgmod
-from cfpd_foam.drivers import CollisionSetup, PairSetup, advance, setup_run
+from cfpd_foam.drivers import CollisionSetup, HydroSetup, PairSetup, advance, pack_terms, setup_run
+from cfpd_foam.drivers.interactions import sample_for_step
 from cfpd_foam.flow import sample
 from cfpd_foam.integrators import SCHEME_EXACT, SCHEME_OVERDAMPED
-from cfpd_foam.mesh import locate
+from cfpd_foam.mesh import locate, wall_candidates, wall_distance
 from cfpd_foam.particles import ACTIVE, SOLID_SPHERE_J, make_particles
+from cfpd_foam.physics.hydro.options import HydroOptions
 from cfpd_foam.physics.pairs.forces import DPDRepulsion
 from cfpd_foam.physics.parts import RunContext
 
@@ -114,6 +116,84 @@ def test_interaction_settings_are_checked(pipe_case):
     assert run_driver(cfg) == "lockstep" and cfg.restitution == 0.3
     with pytest.raises(cfgmod.ConfigError, match="restitution"):
         cfgmod.load_config(pipe_case, {"collisions.restitution": "1.5"})
+
+
+def _settle(mesh, flow, p, hydro, g, dt=1e-3, **kw):
+    """One overdamped step of p under gravity g (3,) [m/s^2] without noise; returns the
+    displacement minus the flow's U dt (sampled as the kernel does), divided by dt."""
+    ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=tuple(g), temperature=0.0)
+    u, om = np.zeros((p.n, 3)), np.zeros((p.n, 3))
+    sample_for_step(mesh.geo, flow.uvt, flow.ovt, flow.lapU, p.cell, p.r, p.a, True, u, om)
+    r0 = p.r.copy()
+    s = setup_run(mesh, p, dt=dt, mu=flow.mu, rho_f=flow.rho, driver="lockstep",
+                  scheme=np.full(p.n, SCHEME_OVERDAMPED, np.int8),
+                  terms=pack_terms({"gravity": {}}, ctx), hydro=hydro, **kw)
+    advance(mesh, flow, p, s, 1)
+    assert np.all(p.fate == ACTIVE)
+    return (p.r - r0) / dt - u
+
+
+G_Z = (0.0, 0.0, -9.81)
+
+
+@pytest.mark.parametrize("axis", [2, 1])
+def test_two_spheres_settle_with_rpy(pipe_loaded, axis):
+    """Two equal spheres (a = 5 um, 2000 kg/m^3, r = 4a) settling in the pipe's flow, one
+    overdamped step without noise: relative to the fluid each moves at v0 times the RPY
+    two-sphere factor, 1 + 3a/2r - (a/r)^3 along the line of centres and 1 + 3a/4r +
+    a^3/2r^3 across it (equal spheres, r >= 2a: exact for the RPY tensor), to 1e-9
+    (rounding only).  Without interactions it is v0: 0.36 and 0.19 off."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    a, rho_p = 5e-6, 2000.0
+    v0 = 2 * (rho_p - flow.rho) * 9.81 * a**2 / (9 * flow.mu)
+    x = a / (4 * a)
+    factor = 1 + 1.5 * x - x**3 if axis == 2 else 1 + 0.75 * x + 0.5 * x**3
+    for inter, expect in ((True, factor), (False, 1.0)):
+        p = _pair(mesh, np.array([3e-3, 0.0, 1e-4]), 4 * a, a, rho_p, axis=axis)
+        hydro = HydroSetup(HydroOptions(interactions=inter), 0.0)
+        w = _settle(mesh, flow, p, hydro, G_Z, faxen=True, rotation=True)
+        np.testing.assert_allclose(w[:, 2], -v0 * expect, rtol=1e-9)
+        np.testing.assert_allclose(w[:, :2], 0.0, atol=1e-9 * v0)
+
+
+def test_hydro_one_sphere_is_the_engine(pipe_loaded):
+    """One sphere with hydrodynamics on (interactions, no walls) moves as the engine's own
+    overdamped step without them, to rounding (1e-12 of the step)."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    out = []
+    for hydro in (HydroSetup(HydroOptions(), 0.0), None):
+        p = _pair(mesh, np.array([2e-3, 1e-4, 0.0]), 0.0, 3e-6, 1500.0)
+        p = make_particles(p.r[:1], p.a[:1], p.rho[:1], p.cell[:1], seed=1)
+        r0 = p.r.copy()
+        _settle(mesh, flow, p, hydro, G_Z)
+        out.append(p.r - r0)
+    np.testing.assert_allclose(out[0], out[1], rtol=0, atol=1e-12 * np.abs(out[1]).max())
+
+
+def test_wall_hindered_settling_toward_the_pipe_wall(pipe_loaded):
+    """A sphere (a = 10 um) settling toward the pipe's wall from a gap of one radius:
+    its speed relative to the fluid is v0 times Bevan & Prieve's normal factor
+    (6d^2 + 2ad) / (6d^2 + 9ad + 2a^2) at the gap d from the mesh's nearest wall face
+    (0.32 here), to 1e-6 (the wall is straight over the sphere's footprint; the gravity
+    is along the face normal).  Without wall hindrance the speed is v0."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    a, rho_p = 10e-6, 2000.0
+    R = float(np.abs(mesh.points[:, 1]).max())
+    r = np.array([[3e-3, -(R - 2.0 * a), 0.0]])
+    cell = locate(mesh, r)
+    ptr, idx = wall_candidates(mesh, np.array([t == "wall" for t in mesh.patch_types]),
+                               10 * a)
+    d, _f, _q, nrm = wall_distance(mesh, ptr, idx, cell, r)
+    g = -9.81 * nrm[0]                                  # toward the wall, along its normal
+    v0 = 2 * (rho_p - flow.rho) * 9.81 * a**2 / (9 * flow.mu)
+    gap = d[0] - a
+    f = (6 * gap**2 + 2 * a * gap) / (6 * gap**2 + 9 * a * gap + 2 * a**2)
+    for hinder, expect in ((True, f), (False, 1.0)):
+        p = make_particles(r, np.array([a]), np.array([rho_p]), cell, seed=2)
+        hydro = HydroSetup(HydroOptions(interactions=False, wall_hindrance=hinder), 0.0)
+        w = _settle(mesh, flow, p, hydro, g, wall_ptr=ptr, wall_idx=idx, wall_reach=10 * a)
+        np.testing.assert_allclose(w[0] @ nrm[0], -v0 * expect, rtol=1e-6)
+    assert 0.2 < f < 0.5
 
 
 @pytest.mark.slow

@@ -15,19 +15,26 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ..integrators.ou import SCHEME_EXACT, SCHEME_TRACER
+from ..integrators.ou import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_TRACER
 from ..mesh import wall_candidates, wall_face_bounds
 from ..particles import SOLID_SPHERE_J, ParticleSet
 from ..patches import contact_mask, patch_interactions
 from ..physics.parts import RunContext, force_terms
 from .build import KernelSpec, kernels_for, spec_for
-from .interactions import CollisionSetup, PairSetup, collide_step, pair_forces
-from .kernels import N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
+from .interactions import (
+    CollisionSetup,
+    HydroSetup,
+    PairSetup,
+    collide_step,
+    hydro_forces,
+    pair_forces,
+)
+from .kernels import C_NOISE, N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
 
 DRIVERS = ("fused", "lockstep")
 
-__all__ = ["DRIVERS", "CollisionSetup", "PairSetup", "RunSetup", "N_STATS", "STAT_NAMES",
-           "advance", "advance_particles", "pack_terms", "setup_run"]
+__all__ = ["DRIVERS", "CollisionSetup", "HydroSetup", "PairSetup", "RunSetup", "N_STATS",
+           "STAT_NAMES", "advance", "advance_particles", "pack_terms", "setup_run"]
 
 
 @dataclass
@@ -43,8 +50,10 @@ class RunSetup:
     per-step finite-Re drag correction.
     plane_axis: -1 (3-D), or the axis (0, 1, 2) normal to a 2-D case's plane, along which
     every step's displacement and velocity are zeroed.
-    pairs: the pair force terms, collisions: particle-particle collisions (None: off;
-    either needs the lockstep driver); interaction_stats: their counters
+    pairs: the pair force terms, collisions: particle-particle collisions, hydro: the
+    many-body hydrodynamics (None: off; each needs the lockstep driver; hydro needs the
+    overdamped scheme, and then kT is its Brownian energy, the kernels' own noise being
+    off); interaction_stats: their counters
     (pair_collisions, max_overlap relative to a_i + a_j, collisions_uncorrected,
     max_candidate_pairs).
     """
@@ -75,6 +84,7 @@ class RunSetup:
     plane_axis: int = -1
     pairs: PairSetup | None = None
     collisions: CollisionSetup | None = None
+    hydro: HydroSetup | None = None
     interaction_stats: dict = field(default_factory=lambda: {
         "pair_collisions": 0, "max_overlap": 0.0, "collisions_uncorrected": 0,
         "max_candidate_pairs": 0})
@@ -84,7 +94,7 @@ class RunSetup:
     def interacting(self) -> bool:
         """Whether any interaction part (pair forces, collisions) is on."""
         return bool((self.pairs is not None and self.pairs.names)
-                    or self.collisions is not None)
+                    or self.collisions is not None or self.hydro is not None)
 
     def __post_init__(self) -> None:
         tracer = self.scheme == SCHEME_TRACER
@@ -98,6 +108,17 @@ class RunSetup:
         if self.interacting and tracer.any():
             raise ValueError("tracers do not interact: pair forces and collisions need "
                              "finite particles (model inertial or brownian)")
+        if self.hydro is not None:
+            if not np.all(self.scheme == SCHEME_OVERDAMPED):
+                raise ValueError("hydrodynamic interactions are built for the overdamped "
+                                 "scheme (dt >> tau_p) only")
+            if any(not force_terms()[t].constant for t in self.terms):
+                raise ValueError("with hydrodynamic interactions only constant force terms "
+                                 "(gravity) and pair forces are applied; switch the others "
+                                 "off")
+            if self.hydro.kT > 0 and self.coef[:, C_NOISE].any():
+                raise ValueError("a hydrodynamic run's coefficients must have no noise "
+                                 "(setup_run does this)")
 
     def counters(self) -> dict[str, int | float]:
         """Totals of the engine counters, by name (``kernels.STAT_NAMES``), and the
@@ -131,7 +152,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               J: float = SOLID_SPHERE_J, driver: str = "fused",
               drag_factor: np.ndarray | None = None, schiller_naumann: bool = False,
               plane_axis: int = -1, pairs: PairSetup | None = None,
-              collisions: CollisionSetup | None = None) -> RunSetup:
+              collisions: CollisionSetup | None = None,
+              hydro: HydroSetup | None = None) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -152,7 +174,9 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
         schiller_naumann: correct the drag per step by f(Re_p) (Schiller-Naumann).
         plane_axis: -1, or the axis normal to the plane of a 2-D case (0, 1, 2): the
             particles' motion along it is zeroed (``foam.plane_axis``).
-        pairs, collisions: the interaction parts (``drivers.interactions``; lockstep).
+        pairs, collisions, hydro: the interaction parts (``drivers.interactions``;
+            lockstep).  With hydro, the Brownian motion is its own (hydro.kT): the
+            kernels' coefficients are built without noise.
     """
     if driver not in DRIVERS:
         raise ValueError(f"driver must be one of {DRIVERS}; got {driver!r}")
@@ -180,8 +204,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
     drag_factor = (np.ones(n) if drag_factor is None
                    else np.ascontiguousarray(np.broadcast_to(drag_factor, (n,)), np.float64))
     step_coefficients(scheme, particles.a, particles.m, particles.inertia, drag_factor,
-                      float(mu), float(kT), float(dt), bool(rotation), bool(brownian_torque),
-                      coef)
+                      float(mu), 0.0 if hydro is not None else float(kT), float(dt),
+                      bool(rotation), bool(brownian_torque), coef)
     return RunSetup(dt=float(dt), kT=float(kT), rho_f=float(rho_f), mu=float(mu), J=float(J),
                     faxen=bool(faxen), rotation=bool(rotation), scheme=scheme, coef=coef,
                     terms=terms, par=par, patch_action=patch_action, patch_en=patch_en,
@@ -190,7 +214,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
                     driver=driver, drag_factor=drag_factor,
                     schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis),
-                    pairs=pairs, collisions=collisions)
+                    pairs=pairs, collisions=collisions, hydro=hydro)
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
@@ -218,7 +242,7 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
         if s.driver == "fused":
             k.advance_fused(*args)
         else:
-            _advance_lockstep_sorted(k, args, order, mesh, p.id, s)
+            _advance_lockstep_sorted(k, args, order, mesh, flow, p.id, s)
 
 
 # the per-particle arguments of the kernels (positions in their argument tuple), which the
@@ -227,11 +251,12 @@ _LOCKSTEP_INOUT = (7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 24)   # r v omega q cell
 _LOCKSTEP_IN = (5, 6, 17, 18, 19, 20)                          # fconst coef a m rho scheme
 
 
-def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, ids: np.ndarray,
+def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.ndarray,
                              setup: RunSetup) -> None:
     """Step all particles together, on copies of the particle arrays gathered into tet
     order, then scatter the results back.  Each step: the pair forces from the state at
-    its start, the step of every particle (``kernels.lockstep_step``), the collisions
+    its start (and the hydrodynamic step, which turns them and the particles' own forces
+    into displacements), the step of every particle (``kernels.lockstep_step``), the collisions
     during it.  A lockstep step visits every particle once per step; with the particles'
     ~20 state arrays in index order and their tets in tet order each visit missed the
     cache about once per array (~1 us per particle-step at N = 2e4); gathered,
@@ -246,6 +271,7 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, ids: np.ndarray,
     dt = R[2]
     interaction = np.zeros((n, 6))
     pairs, col, st = setup.pairs, setup.collisions, setup.interaction_stats
+    hydro = setup.hydro
     if pairs is not None and pairs.names:
         ids_o = np.ascontiguousarray(ids[order])
         work = np.empty((n, 3))
@@ -254,6 +280,20 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, ids: np.ndarray,
         if pairs is not None and pairs.names:
             npairs = pair_forces(pairs, r, v, am, fate, ids_o, step0 + s, interaction, work)
             st["max_candidate_pairs"] = max(st["max_candidate_pairs"], npairs)
+        if hydro is not None:
+            fp = (interaction[:, :3].copy() if pairs is not None and pairs.names
+                  else np.zeros((n, 3)))
+            diag = hydro_forces(hydro, mesh, flow, setup.wall_ptr, setup.wall_idx, r, am,
+                                fate, cell, rng, fconst, coef, fp, setup.faxen,
+                                setup.spec.rotation, setup.mu, dt, interaction)
+            if diag:
+                st["hydro_overlaps_max"] = max(st.get("hydro_overlaps_max", 0),
+                                               diag["n_overlaps"])
+                st["hydro_min_gap"] = min(st.get("hydro_min_gap", float("inf")),
+                                          diag["min_gap"])
+                st["hydro_method"] = diag["method"]
+                st["hydro_lanczos_iterations_max"] = max(
+                    st.get("hydro_lanczos_iterations_max", 0), diag["lanczos_iterations"])
         if col is not None:
             r0 = r.copy()
         k.lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell,

@@ -1,4 +1,5 @@
-"""The interactions of a lockstep step: pair forces before it, collisions after it.
+"""The interactions of a lockstep step: pair forces and hydrodynamics before it,
+collisions after it.
 
 ``pair_forces`` fills the (N, 6) interaction rows that ``kernels.lockstep_step`` adds to
 each particle's local terms, from the state at the start of the step: the run's pair
@@ -7,6 +8,13 @@ largest reach of the terms.  ``collide_step`` runs after the step: the contacts 
 spheres during it (their straight paths from the start to the end of the step) are
 resolved in time order with the collision rule (``physics.pairs.contact``), and each
 particle whose end point changed is walked there through the mesh (``relocate``).
+
+``hydro_forces`` (many-body hydrodynamics, overdamped runs) samples the flow at every
+centre as the step kernel does, calls ``physics.hydro.overdamped_step`` with the
+particles' forces (constant terms + pair forces), their nearest walls and normal numbers
+from their own streams, and turns its displacements into interaction rows: the forces
+that, on the kernel's self mobility, give exactly that displacement.  The kernel then
+walks each particle there with the patch actions and the wall contact, as any step.
 
 Arrays are in the lockstep driver's gathered (tet) order; ``ids`` (N,) are the particles'
 ids, which key the pair random numbers, so the results do not depend on that order.
@@ -19,12 +27,15 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..mesh import WALK_INSIDE, bary, walk
+from ..flow import sample, velocity_at
+from ..mesh import WALK_INSIDE, bary, walk, wall_distance
 from ..particles import ACTIVE
+from ..physics.hydro.options import HydroOptions
 from ..physics.pairs.accumulate import sum_pair_forces
 from ..physics.pairs.base import pair_terms
 from ..physics.pairs.cells import candidate_pairs
 from ..physics.pairs.contact import resolve_pair_collisions
+from ..rng import normal_s
 
 MAX_WALK = 10000
 
@@ -114,3 +125,92 @@ def collide_step(col: CollisionSetup, mesh, r0: np.ndarray, r: np.ndarray,
         kept = relocate(mesh.geo, mesh.neighbours, cell, r, r0 + disp, moved,
                         np.ones(a.shape[0], dtype=np.bool_))
     return int(n_coll), float(worst), int(kept)
+
+
+@dataclass(frozen=True)
+class HydroSetup:
+    """Many-body hydrodynamics of an overdamped run (``physics.hydro.overdamped_step``):
+    its options and the thermal energy kT [J] of its Brownian displacements (the
+    kernels' own noise is off in such a run)."""
+
+    options: HydroOptions
+    kT: float
+
+
+@nb.njit(cache=True)
+def sample_for_step(geo, uvt, ovt, lapU, cell, r, a, faxen, u, om):
+    """The flow at each centre exactly as the step kernel samples it (``kernels.
+    sample_and_forces``): u (N, 3) = U (+ a^2 lap U / 6 with faxen) [m/s] and om (N, 3)
+    = the interpolated Omega [rad/s], in place."""
+    for i in range(r.shape[0]):
+        c = cell[i]
+        l0, l1, l2, l3 = bary(geo, c, r[i, 0], r[i, 1], r[i, 2])
+        ux, uy, uz = velocity_at(uvt, c, l1, l2, l3)
+        if faxen:
+            fa = a[i] * a[i] / 6.0
+            ux += fa * lapU[c, 0]
+            uy += fa * lapU[c, 1]
+            uz += fa * lapU[c, 2]
+        u[i, 0], u[i, 1], u[i, 2] = ux, uy, uz
+        om[i, 0], om[i, 1], om[i, 2] = velocity_at(ovt, c, l1, l2, l3)
+
+
+@nb.njit(cache=True)
+def draw_normals(rng, active, out):
+    """out (N, 6) standard normals from each ACTIVE particle's own stream rng (N,) uint64
+    (advanced in place), so that a hydrodynamic run is reproducible for any order."""
+    for i in range(rng.shape[0]):
+        if not active[i]:
+            for k in range(6):
+                out[i, k] = 0.0
+            continue
+        s = rng[i]
+        for k in range(6):
+            x, s = normal_s(s)
+            out[i, k] = x
+        rng[i] = s
+
+
+def hydro_forces(hydro: HydroSetup, mesh, flow, wall_ptr, wall_idx, r, a, fate, cell,
+                 rng, fconst, coef, pair_force, faxen: bool, rotation: bool, mu: float,
+                 dt: float, out: np.ndarray) -> dict:
+    """The hydrodynamic step of all ACTIVE particles, as interaction rows for the step
+    kernel: out (N, 6) such that the kernel's overdamped update, (u + (F_local + out) /
+    beta) dt, moves each particle by the displacement (and rotation) of
+    ``overdamped_step``: the grand mobility times the forces (constant terms fconst (N, 6)
+    + pair_force (N, 3)), the Brownian displacement and its drift.  coef (N, N_COEF) are
+    the kernels' coefficients (mobilities 1/beta, 1/beta_r).  Returns the step's
+    diagnostics (overlaps, smallest gap, method, Lanczos iterations)."""
+    from ..physics.hydro.step import overdamped_step
+    from .kernels import C_MOB, C_MOB_R
+
+    n = r.shape[0]
+    active = fate == ACTIVE
+    u = np.zeros((n, 3))
+    om = np.zeros((n, 3))
+    sample_for_step(mesh.geo, flow.uvt, flow.ovt, flow.lapU, cell, r, a, faxen, u, om)
+    idx = np.flatnonzero(active)
+    out[:] = 0.0
+    if idx.size == 0:
+        return {}
+    xi = np.zeros((n, 6))
+    draw_normals(rng, active, xi)
+    if hydro.options.wall_hindrance:
+        d, _f, _q, nrm = wall_distance(mesh, wall_ptr, wall_idx, cell[idx], r[idx])
+        nrm = np.where(np.isfinite(d)[:, None], nrm, [0.0, 0.0, 1.0])
+    else:
+        d, nrm = np.full(idx.size, np.inf), np.tile([0.0, 0.0, 1.0], (idx.size, 1))
+    _U, G = sample(mesh, flow, cell[idx], r[idx])
+    E = 0.5 * (G + np.swapaxes(G, 1, 2))
+    force = fconst[idx, :3] + pair_force[idx]
+    torque = fconst[idx, 3:] if rotation else np.zeros((idx.size, 3))
+    res = overdamped_step(r[idx], a[idx], force, torque, u[idx], om[idx], E, mu=mu,
+                          kT=hydro.kT, dt=dt, normals=np.ascontiguousarray(nrm),
+                          wall_gap=d, options=hydro.options, rng=None, xi=xi[idx])
+    mob = coef[idx, C_MOB][:, None]
+    out[idx, :3] = (res.displacement / dt - u[idx]) / mob - fconst[idx, :3]
+    if rotation:
+        mob_r = coef[idx, C_MOB_R][:, None]
+        out[idx, 3:] = (res.rotation / dt - om[idx]) / mob_r - fconst[idx, 3:]
+    return {"n_overlaps": int(res.n_overlaps), "min_gap": float(res.min_gap),
+            "method": res.method, "lanczos_iterations": int(res.lanczos_iterations)}
