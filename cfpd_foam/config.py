@@ -36,7 +36,7 @@ import numpy as np
 
 from .distributions import DISTRIBUTIONS, Distribution
 from .particles import PATCH_ACTIONS
-from .physics.pairs.base import pair_terms
+from .physics.pairs.base import pair_terms, wall_terms
 from .physics.parts import drag_corrections, force_terms
 from .settings_types import (
     Bad,
@@ -178,6 +178,7 @@ class TrackConfig:
     forces: tuple[tuple[str, dict], ...] = ()
     drag: tuple[tuple[str, dict], ...] = ()
     pair_forces: tuple[tuple[str, dict], ...] = ()
+    wall_forces: tuple[tuple[str, dict], ...] = ()
     hydrodynamics: bool = False
     hydro_interactions: bool = True
     hydro_wall_hindrance: bool = False
@@ -383,7 +384,8 @@ def _part_entries(section: str, parts: dict, label: str) -> tuple[Entry, ...]:
 
 SCHEMA = (SCHEMA + _part_entries("forces", force_terms(), "")
           + _part_entries("drag", drag_corrections(), "drag.")
-          + _part_entries("pairForces", pair_terms(), "pairForces."))
+          + _part_entries("pairForces", pair_terms(), "pairForces.")
+          + _part_entries("wallForces", wall_terms(), "wallForces."))
 
 _ENTRIES = {e.key: e for e in SCHEMA}
 # the sub-dictionaries of the top level, in schema order (``patches`` is read by its rules)
@@ -549,7 +551,9 @@ EXAMPLE_TRACK_PROPERTIES = EXAMPLE_TRACK_PROPERTIES.replace(
     _parts_example("forces", "force and torque terms Q^p (Eq. 8)", force_terms()) + "\n"
     + _parts_example("drag", "corrections of the Stokes drag 6 pi mu a", drag_corrections())
     + "\n" + _parts_example("pairForces", "forces between particles (lockstep driver)",
-                            pair_terms()))
+                            pair_terms())
+    + "\n" + _parts_example("wallForces", "forces between particles and the walls "
+                            "(deposit and rebound patches; lockstep driver)", wall_terms()))
 
 
 # --------------------------------------------------------------------------------------
@@ -883,7 +887,8 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
         **top, injection=injection, particle=particle, fluid=fluid, patches=patches,
         output=output, forces=_forces(ctx, get, vals, top["model"]),
         drag=_drag(ctx, get, vals, top["model"]),
-        pair_forces=_pair_forces(ctx, get, vals, top), case=case,
+        pair_forces=_pair_forces(ctx, get, vals, top),
+        wall_forces=_wall_forces(ctx, get, top), case=case,
         source=str(file) if exists else "defaults", notes=tuple(notes),
     )
 
@@ -960,6 +965,27 @@ def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
             f"{ctx.where('driver')}: entry 'driver' is fused, but '{key}' is on: pair forces "
             "and collisions need every particle at the same step. Set 'driver' to lockstep "
             "or auto.")
+    return tuple(out)
+
+
+def _wall_forces(ctx: _Ctx, get, top: Mapping[str, Any]) -> tuple[tuple[str, dict], ...]:
+    """The enabled sphere-wall force terms with their values; the model and the driver
+    checked as for the pair terms."""
+    out = []
+    for name, part in wall_terms().items():
+        key = f"wallForces.{name}.enabled"
+        if not get(key):
+            continue
+        if top["model"] not in part.models:
+            raise ConfigError(
+                f"{ctx.where(key)}: entry '{key}': the wall term {name} applies to model "
+                f"{' or '.join(part.models)}, not {top['model']}. {ctx.fix(key)} Switch it "
+                "off or change 'model'.")
+        if top["driver"] == "fused":
+            raise ConfigError(
+                f"{ctx.where('driver')}: entry 'driver' is fused, but '{key}' is on: wall "
+                "forces run in the lockstep driver. Set 'driver' to lockstep or auto.")
+        out.append((name, {p.name: get(f"wallForces.{name}.{p.name}") for p in part.params}))
     return tuple(out)
 
 

@@ -22,6 +22,7 @@ from .drivers import (
     HydroSetup,
     PairSetup,
     RunSetup,
+    WallForceSetup,
     advance,
     pack_terms,
     setup_run,
@@ -41,7 +42,7 @@ from .integrators import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_TRACER, choose_
 from .mesh import WallListError, centroid_tree, wall_face_bounds
 from .particles import ACTIVE, PATCH_ACTION_NAMES, SOLID_SPHERE_J, ParticleSet, make_particles
 from .patches import contact_mask, patch_fluxes, patch_interactions
-from .physics.pairs.base import pair_terms
+from .physics.pairs.base import pair_terms, wall_terms
 from .physics.parts import RunContext, drag_corrections
 from .physics.resistance import relaxation_time, stokes_drag
 
@@ -203,7 +204,8 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       pairs=run_pairs(cfg, float(a.max()) if a.size else 0.0),
                       collisions=(CollisionSetup(cfg.restitution, cfg.tangential_restitution,
                                                  SOLID_SPHERE_J) if cfg.collisions else None),
-                      hydro=run_hydro(cfg, scheme, kT, terms))
+                      hydro=run_hydro(cfg, scheme, kT, terms),
+                      walls=run_wall_forces(cfg, float(a.max()) if a.size else 0.0))
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -237,8 +239,26 @@ def run_driver(cfg: cfgmod.TrackConfig) -> str:
     part (pair forces, collisions) is on and fused otherwise."""
     if cfg.driver != "auto":
         return cfg.driver
-    return ("lockstep" if (cfg.pair_forces or cfg.collisions or cfg.hydrodynamics)
-            else "fused")
+    return ("lockstep" if (cfg.pair_forces or cfg.wall_forces or cfg.collisions
+                           or cfg.hydrodynamics) else "fused")
+
+
+def run_wall_forces(cfg: cfgmod.TrackConfig, a_max: float) -> WallForceSetup | None:
+    """The packed sphere-wall force terms of the run (None without any) and their largest
+    reach [m]."""
+    if not cfg.wall_forces or cfg.model == "tracer":
+        return None
+    reg = wall_terms()
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    names = tuple(name for name, _ in cfg.wall_forces)
+    try:
+        pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t),
+                                          np.float64) for name, values in cfg.wall_forces)
+    except ValueError as exc:   # a combination of parameters the term refuses
+        raise cfgmod.ConfigError(f"{cfg.source}: {exc}") from None
+    reach = max(float(reg[name].reach(values, a_max)) for name, values in cfg.wall_forces)
+    return WallForceSetup(names, pars, reach)
 
 
 def run_hydro(cfg: cfgmod.TrackConfig, scheme: np.ndarray, kT: float,
@@ -277,8 +297,11 @@ def run_pairs(cfg: cfgmod.TrackConfig, a_max: float) -> PairSetup | None:
     ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
                      temperature=cfg.temperature)
     names = tuple(name for name, _ in cfg.pair_forces)
-    pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t), np.float64)
-                 for name, values in cfg.pair_forces)
+    try:
+        pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t),
+                                          np.float64) for name, values in cfg.pair_forces)
+    except ValueError as exc:   # a combination of parameters the term refuses
+        raise cfgmod.ConfigError(f"{cfg.source}: {exc}") from None
     reach = max(float(reg[name].reach(values, a_max)) for name, values in cfg.pair_forces)
     return PairSetup(names, pars, reach, int(cfg.seed))
 

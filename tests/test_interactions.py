@@ -17,14 +17,22 @@ import numpy as np
 import pytest
 
 from cfpd_foam import config as cfgmod
-from cfpd_foam.drivers import CollisionSetup, HydroSetup, PairSetup, advance, pack_terms, setup_run
+from cfpd_foam.drivers import (
+    CollisionSetup,
+    HydroSetup,
+    PairSetup,
+    WallForceSetup,
+    advance,
+    pack_terms,
+    setup_run,
+)
 from cfpd_foam.drivers.interactions import sample_for_step
 from cfpd_foam.flow import sample
 from cfpd_foam.integrators import SCHEME_EXACT, SCHEME_OVERDAMPED
 from cfpd_foam.mesh import locate, wall_candidates, wall_distance
 from cfpd_foam.particles import ACTIVE, SOLID_SPHERE_J, make_particles
 from cfpd_foam.physics.hydro.options import HydroOptions
-from cfpd_foam.physics.pairs.forces import DPDRepulsion
+from cfpd_foam.physics.pairs.forces import DLVOWall, DPDRepulsion
 from cfpd_foam.physics.parts import RunContext
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,6 +124,39 @@ def test_interaction_settings_are_checked(pipe_case):
     assert run_driver(cfg) == "lockstep" and cfg.restitution == 0.3
     with pytest.raises(cfgmod.ConfigError, match="restitution"):
         cfgmod.load_config(pipe_case, {"collisions.restitution": "1.5"})
+
+
+def test_dlvo_wall_force_enters_the_step(channel_loaded):
+    """A colloid (a = 0.5 um) 5 nm above the channel's floor (the plane y = 0), overdamped
+    (dt = 1e-7 s), no gravity or noise: one step moves it off the wall by F(h) dt / beta,
+    F the Derjaguin sphere-plate DLVO force at equal potentials psi:
+    4 pi eps a kappa psi^2 q / (1 + q) - A a / (6 h^2), q = exp(-kappa h), to 1e-9.
+    Without the wall term it stays (the flow's U dt is taken out)."""
+    mesh, flow = channel_loaded.mesh, channel_loaded.flow(1000.0, 1e-3)
+    a, h, dt = 0.5e-6, 5e-9, 1e-7
+    A, lam_d, psi, eps = 1e-20, 1e-8, -0.025, 78.5 * 8.8541878128e-12
+    vals = {**DLVOWall.defaults(), "hamaker": A, "debyeLength": lam_d, "psiParticle": psi,
+            "psiWall": psi}
+    ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=(0.0, 0.0, 0.0), temperature=0.0)
+    walls = WallForceSetup(("dlvo",), (DLVOWall.pack(vals, ctx, dt),),
+                           DLVOWall.reach(vals, a))
+    kappa = 1.0 / lam_d
+    q = np.exp(-kappa * h)
+    F = 4 * np.pi * eps * a * kappa * psi**2 * q / (1 + q) - A * a / (6 * h**2)
+    beta = 6 * np.pi * flow.mu * a
+    for on in (True, False):
+        r = np.array([[5e-3, a + h, 0.5e-3]])
+        p = make_particles(r, np.array([a]), np.array([1050.0]), locate(mesh, r), seed=4)
+        u, om = np.zeros((1, 3)), np.zeros((1, 3))
+        sample_for_step(mesh.geo, flow.uvt, flow.ovt, flow.lapU, p.cell, p.r, p.a, False,
+                        u, om)
+        s = _setup(mesh, p, flow, dt, SCHEME_OVERDAMPED, walls=walls if on else None)
+        advance(mesh, flow, p, s, 1)
+        assert p.fate[0] == ACTIVE
+        dy = p.r[0, 1] - r[0, 1] - u[0, 1] * dt
+        np.testing.assert_allclose(dy, F * dt / beta if on else 0.0, rtol=1e-9,
+                                   atol=1e-12 * F * dt / beta)
+    assert F * dt / beta > 1e-10      # a displacement of 0.8 nm, well above rounding
 
 
 def _settle(mesh, flow, p, hydro, g, dt=1e-3, **kw):

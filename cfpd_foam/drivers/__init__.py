@@ -25,16 +25,19 @@ from .interactions import (
     CollisionSetup,
     HydroSetup,
     PairSetup,
+    WallForceSetup,
     collide_step,
     hydro_forces,
     pair_forces,
+    wall_forces,
 )
 from .kernels import C_NOISE, N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
 
 DRIVERS = ("fused", "lockstep")
 
 __all__ = ["DRIVERS", "CollisionSetup", "HydroSetup", "PairSetup", "RunSetup", "N_STATS",
-           "STAT_NAMES", "advance", "advance_particles", "pack_terms", "setup_run"]
+           "WallForceSetup", "STAT_NAMES", "advance", "advance_particles", "pack_terms",
+           "setup_run"]
 
 
 @dataclass
@@ -50,7 +53,8 @@ class RunSetup:
     per-step finite-Re drag correction.
     plane_axis: -1 (3-D), or the axis (0, 1, 2) normal to a 2-D case's plane, along which
     every step's displacement and velocity are zeroed.
-    pairs: the pair force terms, collisions: particle-particle collisions, hydro: the
+    pairs: the pair force terms, walls: the sphere-wall force terms (DLVO),
+    collisions: particle-particle collisions, hydro: the
     many-body hydrodynamics (None: off; each needs the lockstep driver; hydro needs the
     overdamped scheme, and then kT is its Brownian energy, the kernels' own noise being
     off); interaction_stats: their counters
@@ -85,6 +89,7 @@ class RunSetup:
     pairs: PairSetup | None = None
     collisions: CollisionSetup | None = None
     hydro: HydroSetup | None = None
+    walls: WallForceSetup | None = None
     interaction_stats: dict = field(default_factory=lambda: {
         "pair_collisions": 0, "max_overlap": 0.0, "collisions_uncorrected": 0,
         "max_candidate_pairs": 0})
@@ -94,6 +99,7 @@ class RunSetup:
     def interacting(self) -> bool:
         """Whether any interaction part (pair forces, collisions) is on."""
         return bool((self.pairs is not None and self.pairs.names)
+                    or (self.walls is not None and self.walls.names)
                     or self.collisions is not None or self.hydro is not None)
 
     def __post_init__(self) -> None:
@@ -153,7 +159,8 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
               drag_factor: np.ndarray | None = None, schiller_naumann: bool = False,
               plane_axis: int = -1, pairs: PairSetup | None = None,
               collisions: CollisionSetup | None = None,
-              hydro: HydroSetup | None = None) -> RunSetup:
+              hydro: HydroSetup | None = None,
+              walls: WallForceSetup | None = None) -> RunSetup:
     """Everything ``advance`` needs for a run besides mesh, flow and particles.
 
     Args:
@@ -174,7 +181,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
         schiller_naumann: correct the drag per step by f(Re_p) (Schiller-Naumann).
         plane_axis: -1, or the axis normal to the plane of a 2-D case (0, 1, 2): the
             particles' motion along it is zeroed (``foam.plane_axis``).
-        pairs, collisions, hydro: the interaction parts (``drivers.interactions``;
+        pairs, walls, collisions, hydro: the interaction parts (``drivers.interactions``;
             lockstep).  With hydro, the Brownian motion is its own (hydro.kT): the
             kernels' coefficients are built without noise.
     """
@@ -214,7 +221,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     gap=np.full(n, -1.0), stats=np.zeros((n, N_STATS), np.int64),
                     driver=driver, drag_factor=drag_factor,
                     schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis),
-                    pairs=pairs, collisions=collisions, hydro=hydro)
+                    pairs=pairs, collisions=collisions, hydro=hydro, walls=walls)
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
@@ -276,13 +283,20 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
         ids_o = np.ascontiguousarray(ids[order])
         work = np.empty((n, 3))
         step0 = int(round(t0 / dt))
+    walls = setup.walls if setup.walls is not None and setup.walls.names else None
     for s in range(n_steps):
         if pairs is not None and pairs.names:
             npairs = pair_forces(pairs, r, v, am, fate, ids_o, step0 + s, interaction, work)
             st["max_candidate_pairs"] = max(st["max_candidate_pairs"], npairs)
+        elif walls is not None:
+            interaction[:] = 0.0
+        if walls is not None:
+            nw = wall_forces(walls, mesh, setup.wall_ptr, setup.wall_idx, r, am, fate, cell,
+                             interaction)
+            st["max_near_wall"] = max(st.get("max_near_wall", 0), nw)
         if hydro is not None:
-            fp = (interaction[:, :3].copy() if pairs is not None and pairs.names
-                  else np.zeros((n, 3)))
+            fp = (interaction[:, :3].copy() if (pairs is not None and pairs.names)
+                  or walls is not None else np.zeros((n, 3)))
             diag = hydro_forces(hydro, mesh, flow, setup.wall_ptr, setup.wall_idx, r, am,
                                 fate, cell, rng, fconst, coef, fp, setup.faxen,
                                 setup.spec.rotation, setup.mu, dt, interaction)

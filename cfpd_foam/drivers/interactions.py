@@ -22,6 +22,7 @@ ids, which key the pair random numbers, so the results do not depend on that ord
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba as nb
@@ -32,7 +33,7 @@ from ..mesh import WALK_INSIDE, bary, walk, wall_distance
 from ..particles import ACTIVE
 from ..physics.hydro.options import HydroOptions
 from ..physics.pairs.accumulate import sum_pair_forces
-from ..physics.pairs.base import pair_terms
+from ..physics.pairs.base import pair_terms, wall_terms
 from ..physics.pairs.cells import candidate_pairs
 from ..physics.pairs.contact import resolve_pair_collisions
 from ..rng import normal_s
@@ -50,6 +51,55 @@ class PairSetup:
     pars: tuple[np.ndarray, ...]
     reach: float
     seed: int
+
+
+@dataclass(frozen=True)
+class WallForceSetup:
+    """The sphere-wall force terms of a run (``physics.pairs.base.WallTerm``): names,
+    packed parameters, and the largest reach [m] (surface-to-wall gap) over them."""
+
+    names: tuple[str, ...]
+    pars: tuple[np.ndarray, ...]
+    reach: float
+
+
+@nb.njit(cache=True)
+def sum_wall_forces(kernel, par, a, gap, normal, out):
+    """Add the wall term's force kernel(par, a, h) [N] along each particle's wall normal
+    normal (N, 3) (into the fluid) to out (N, 3), for radii a (N,) [m] and
+    surface-to-wall gaps gap (N,) [m] (inf: no wall near: nothing added)."""
+    for i in range(a.shape[0]):
+        h = gap[i]
+        if h < math.inf:
+            f = kernel(par, a[i], h)
+            out[i, 0] += f * normal[i, 0]
+            out[i, 1] += f * normal[i, 1]
+            out[i, 2] += f * normal[i, 2]
+
+
+def wall_forces(walls: WallForceSetup, mesh, wall_ptr, wall_idx, r, a, fate, cell,
+                out: np.ndarray) -> int:
+    """Add the wall terms' forces [N] to out (N, 6) (columns 0-2) of every ACTIVE particle
+    within their reach of a wall face of its tet's wall list (the deposit and rebound
+    patches; the gap is the exact distance to the nearest face minus the radius, Eqs.
+    37-40).  Returns how many particles felt a wall."""
+    idx = np.flatnonzero(fate == ACTIVE)
+    if idx.size == 0 or not walls.names:
+        return 0
+    d, _f, _q, nrm = wall_distance(mesh, wall_ptr, wall_idx, cell[idx], r[idx])
+    gap = d - a[idx]
+    near = gap < walls.reach
+    if not near.any():
+        return 0
+    sel = idx[near]
+    g = np.ascontiguousarray(gap[near])
+    n = np.ascontiguousarray(nrm[near])
+    f = np.zeros((sel.size, 3))
+    reg = wall_terms()
+    for name, par in zip(walls.names, walls.pars, strict=True):
+        sum_wall_forces(reg[name].kernel, par, np.ascontiguousarray(a[sel]), g, n, f)
+    out[sel, :3] += f
+    return int(sel.size)
 
 
 @dataclass(frozen=True)

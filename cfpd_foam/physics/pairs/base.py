@@ -102,6 +102,7 @@ class WallTerm:
 
     name: ClassVar[str]
     help: ClassVar[str]
+    default_on: ClassVar[bool] = False
     models: ClassVar[tuple[str, ...]] = ("inertial", "brownian")
     params: ClassVar[tuple[Param, ...]] = ()
     kernel: ClassVar[Any]
