@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .distributions import DISTRIBUTIONS, Distribution
+from .modes import MODE_HELP, MODES
 from .particles import PATCH_ACTIONS
 from .physics.pairs.base import pair_terms, wall_terms
 from .physics.parts import drag_corrections, force_terms
@@ -67,7 +68,7 @@ __all__ = [
 TRACK_PROPERTIES = "constant/trackProperties"
 
 MODELS = ("tracer", "inertial", "brownian")
-INTEGRATORS = ("auto", "exact", "overdamped")
+INTEGRATORS = ("auto", "exact", "overdamped", "verlet")
 INJECTION_TYPES = ("patch", "box", "file")
 DRIVER_CHOICES = ("auto", "fused", "lockstep")
 INJECTION_VELOCITIES = ("fluid", "zero")
@@ -175,6 +176,7 @@ class TrackConfig:
     patches: tuple[PatchRule, ...]
     output: OutputConfig
     driver: str = "auto"
+    mode: str = "none"
     forces: tuple[tuple[str, dict], ...] = ()
     drag: tuple[tuple[str, dict], ...] = ()
     pair_forces: tuple[tuple[str, dict], ...] = ()
@@ -265,8 +267,11 @@ SCHEMA: tuple[Entry, ...] = (
     _e("model", "inertial", "", "tracer: massless, follows U | inertial: finite sphere, "
        "Stokes (Faxen) drag, gravity/buoyancy | brownian: inertial + Brownian force and "
        "torque (DHD)", word(MODELS)),
+    _e("mode", "none", "", MODE_HELP, word(tuple(MODES))),
     _e("integrator", "auto", "", "auto (from deltaT / tau_p) | exact (Ornstein-Uhlenbeck "
-       "update, any deltaT) | overdamped (deltaT >> tau_p)", word(INTEGRATORS)),
+       "update, any deltaT) | overdamped (deltaT >> tau_p) | verlet (no fluid coupling: "
+       "velocity Verlet under the particle's own forces; model inertial, lockstep)",
+       word(INTEGRATORS)),
     _e("nParticles", "1000", "", "number of particles (injection type file: one per row, "
        "this entry is ignored)", integer(1), "n_particles"),
     _e("seed", "1", "", "random seed; the same seed gives bit-identical tracks",
@@ -819,6 +824,8 @@ def load_config(case_dir: str | Path, overrides: Mapping[str, Any] | None = None
         else:
             raise _unknown(ctx, str(key), valid_top)
 
+    _apply_mode(ctx, vals)
+
     def get(key: str) -> Any:
         if key in vals:
             return vals[key]
@@ -934,6 +941,38 @@ def _drag(ctx: _Ctx, get, vals: Mapping[str, Any], model: str
     return tuple(out)
 
 
+def _literal_value(key: str, text: str) -> Any:
+    from foamlib import FoamFile
+
+    return _ENTRIES[key].parse(FoamFile.loads(f"v {text};")["v"])
+
+
+def _apply_mode(ctx: _Ctx, vals: dict[str, Any]) -> None:
+    """Complete vals with the preset of the chosen ``mode`` (``MODES``): its fixed entries
+    (an entry given with another value is an error naming both) and its defaults."""
+    mode = vals.get("mode", "none")
+    preset = MODES[mode]
+    for key, text in preset["fixed"].items():
+        want = _literal_value(key, text)
+        if key in vals and vals[key] != want:
+            raise ConfigError(
+                f"{ctx.where(key)}: entry '{key}' is {_show(vals[key])}, but 'mode {mode}' "
+                f"means {key} {text}. Remove '{key}', or choose another mode ('mode none' "
+                "switches every mechanism by its own entry).")
+        vals[key] = want
+    for key, text in preset["defaults"].items():
+        vals.setdefault(key, _literal_value(key, text))
+    if vals.get("integrator") == "verlet" and vals.get("model", "inertial") != "inertial":
+        raise ConfigError(
+            f"{ctx.where('integrator')}: entry 'integrator' is verlet (no fluid coupling), but "
+            f"'model' is {vals['model']}: velocity Verlet moves finite particles under their "
+            "own forces only. Use model inertial, or another integrator.")
+
+
+def _show(x: Any) -> str:
+    return ("true" if x else "false") if isinstance(x, bool) else str(x)
+
+
 def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
                  ) -> tuple[tuple[str, dict[str, Any]], ...]:
     """The enabled pair force terms with their parameter values, in registry order;
@@ -950,9 +989,11 @@ def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
                 f"{' or '.join(part.models)}, not {model}. {ctx.fix(key)} Switch it off "
                 "or change 'model'.")
         out.append((name, {p.name: get(f"pairForces.{name}.{p.name}") for p in part.params}))
-    interacting = bool(out) or top["collisions"] or top["hydrodynamics"]
+    interacting = (bool(out) or top["collisions"] or top["hydrodynamics"]
+                   or top["integrator"] == "verlet")
     first = ("collisions.enabled" if top["collisions"] else "hydrodynamics.enabled"
-             if top["hydrodynamics"] else f"pairForces.{out[0][0]}.enabled" if out else "")
+             if top["hydrodynamics"] else f"pairForces.{out[0][0]}.enabled" if out
+             else "integrator")
     if interacting and model == "tracer":
         key = first
         raise ConfigError(

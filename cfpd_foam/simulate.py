@@ -240,7 +240,7 @@ def run_driver(cfg: cfgmod.TrackConfig) -> str:
     if cfg.driver != "auto":
         return cfg.driver
     return ("lockstep" if (cfg.pair_forces or cfg.wall_forces or cfg.collisions
-                           or cfg.hydrodynamics) else "fused")
+                           or cfg.hydrodynamics or cfg.integrator == "verlet") else "fused")
 
 
 def run_wall_forces(cfg: cfgmod.TrackConfig, a_max: float) -> WallForceSetup | None:

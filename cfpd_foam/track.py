@@ -39,7 +39,8 @@ log = logging.getLogger("cfpd_foam")
 
 # command-line option -> trackProperties key
 _OPTION_KEYS = {
-    "model": "model", "integrator": "integrator", "n": "nParticles", "seed": "seed",
+    "model": "model", "mode": "mode", "integrator": "integrator", "n": "nParticles",
+    "seed": "seed",
     "dt": "deltaT", "end_time": "endTime", "write_interval": "writeInterval",
     "time": "time", "name": "name", "injection": "injection.type",
     "patch": "injection.patch", "diameter": "particle.diameter",
@@ -59,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("case", type=Path, help="the solved OpenFOAM case directory")
     p.add_argument("--model", choices=cfgmod.MODELS, help="particle model")
+    p.add_argument("--mode", choices=tuple(cfgmod.MODES),
+                   help="preset of the engine's mechanisms (MD, BD, DPD, SD, DEM, DHD)")
     p.add_argument("--integrator", choices=cfgmod.INTEGRATORS, help="time integrator")
     p.add_argument("-n", "--n", type=int, metavar="N", help="number of particles")
     p.add_argument("--seed", type=int, help="random seed")

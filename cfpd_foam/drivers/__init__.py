@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ..integrators.ou import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_TRACER
+from ..integrators.ou import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_TRACER, SCHEME_VERLET
+from ..integrators.verlet import verlet_half_kick
 from ..mesh import wall_candidates, wall_face_bounds
-from ..particles import SOLID_SPHERE_J, ParticleSet
+from ..particles import ACTIVE, SOLID_SPHERE_J, ParticleSet
 from ..patches import contact_mask, patch_interactions
 from ..physics.parts import RunContext, force_terms
 from .build import KernelSpec, kernels_for, spec_for
@@ -31,7 +32,7 @@ from .interactions import (
     pair_forces,
     wall_forces,
 )
-from .kernels import C_NOISE, N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
+from .kernels import C_NOISE, C_RE1, N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
 
 DRIVERS = ("fused", "lockstep")
 
@@ -57,7 +58,9 @@ class RunSetup:
     collisions: particle-particle collisions, hydro: the
     many-body hydrodynamics (None: off; each needs the lockstep driver; hydro needs the
     overdamped scheme, and then kT is its Brownian energy, the kernels' own noise being
-    off); interaction_stats: their counters
+    off); verlet_forces: (N, 6) the pair and wall forces at the particles' current state,
+    in index order, kept between calls of a velocity-Verlet run (its next first kick);
+    interaction_stats: their counters
     (pair_collisions, max_overlap relative to a_i + a_j, collisions_uncorrected,
     max_candidate_pairs).
     """
@@ -90,6 +93,7 @@ class RunSetup:
     collisions: CollisionSetup | None = None
     hydro: HydroSetup | None = None
     walls: WallForceSetup | None = None
+    verlet_forces: np.ndarray | None = None
     interaction_stats: dict = field(default_factory=lambda: {
         "pair_collisions": 0, "max_overlap": 0.0, "collisions_uncorrected": 0,
         "max_candidate_pairs": 0})
@@ -114,6 +118,10 @@ class RunSetup:
         if self.interacting and tracer.any():
             raise ValueError("tracers do not interact: pair forces and collisions need "
                              "finite particles (model inertial or brownian)")
+        verlet = self.scheme == SCHEME_VERLET
+        if verlet.any() and (not verlet.all() or self.driver != "lockstep"):
+            raise ValueError("velocity Verlet (no fluid coupling) runs all particles with "
+                             "the lockstep driver")
         if self.hydro is not None:
             if not np.all(self.scheme == SCHEME_OVERDAMPED):
                 raise ValueError("hydrodynamic interactions are built for the overdamped "
@@ -279,24 +287,36 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
     interaction = np.zeros((n, 6))
     pairs, col, st = setup.pairs, setup.collisions, setup.interaction_stats
     hydro = setup.hydro
-    if pairs is not None and pairs.names:
-        ids_o = np.ascontiguousarray(ids[order])
-        work = np.empty((n, 3))
-        step0 = int(round(t0 / dt))
+    ids_o = np.ascontiguousarray(ids[order])
+    work = np.empty((n, 3))
+    step0 = int(round(t0 / dt))
     walls = setup.walls if setup.walls is not None and setup.walls.names else None
-    for s in range(n_steps):
-        if pairs is not None and pairs.names:
-            npairs = pair_forces(pairs, r, v, am, fate, ids_o, step0 + s, interaction, work)
+    verlet = bool(np.any(scheme == SCHEME_VERLET))
+    active_pairs = pairs is not None and bool(pairs.names)
+
+    def forces(step: int) -> None:
+        # the pair and wall forces of the current state into interaction[:, :3]
+        if active_pairs:
+            npairs = pair_forces(pairs, r, v, am, fate, ids_o, step, interaction, work)
             st["max_candidate_pairs"] = max(st["max_candidate_pairs"], npairs)
-        elif walls is not None:
+        elif walls is not None or verlet:
             interaction[:] = 0.0
         if walls is not None:
             nw = wall_forces(walls, mesh, setup.wall_ptr, setup.wall_idx, r, am, fate, cell,
                              interaction)
             st["max_near_wall"] = max(st.get("max_near_wall", 0), nw)
+
+    # velocity Verlet: the forces at the end of a step start the next one (also across
+    # calls: those of the last step of the previous call, kept in index order)
+    ready = verlet and setup.verlet_forces is not None
+    if ready:
+        interaction[:] = setup.verlet_forces[order]
+    for s in range(n_steps):
+        if not ready:
+            forces(step0 + s)
         if hydro is not None:
-            fp = (interaction[:, :3].copy() if (pairs is not None and pairs.names)
-                  or walls is not None else np.zeros((n, 3)))
+            fp = (interaction[:, :3].copy() if active_pairs or walls is not None
+                  else np.zeros((n, 3)))
             diag = hydro_forces(hydro, mesh, flow, setup.wall_ptr, setup.wall_idx, r, am,
                                 fate, cell, rng, fconst, coef, fp, setup.faxen,
                                 setup.spec.rotation, setup.mu, dt, interaction)
@@ -317,6 +337,19 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
             st["pair_collisions"] += nc
             st["max_overlap"] = max(st["max_overlap"], worst)
             st["collisions_uncorrected"] += kept
+        if verlet:
+            # second half kick with the forces at the step's end (kept for the next step)
+            forces(step0 + s + 1)
+            act = fate == ACTIVE
+            verlet_half_kick(v, fconst[:, :3] + interaction[:, :3], m, dt, act)
+            if setup.spec.rotation:
+                omega[act] += coef[act, C_RE1][:, None] * (fconst[act, 3:]
+                                                           + interaction[act, 3:])
+            ready = True
+    if verlet:
+        if setup.verlet_forces is None:
+            setup.verlet_forces = np.zeros((n, 6))
+        setup.verlet_forces[order] = interaction
     for j in _LOCKSTEP_INOUT:
         args[j][order] = a[j]
 

@@ -56,6 +56,7 @@ from cfpd_foam.integrators.ou import (
     SCHEME_EXACT,
     SCHEME_OVERDAMPED,
     SCHEME_TRACER,
+    SCHEME_VERLET,
     ou_coefficients,
     ou_step,
     overdamped_coefficients,
@@ -128,6 +129,12 @@ def step_coefficients(scheme, a, m, inertia, drag_factor, mu, kT, dt, rotation,
         for k in range(N_COEF):
             out[i, k] = 0.0
         if sch == SCHEME_TRACER:
+            continue
+        if sch == SCHEME_VERLET:
+            # no fluid coupling: the half kicks dt / 2m, dt / 2I of velocity Verlet
+            out[i, C_E1] = 0.5 * dt / m[i]
+            if rotation:
+                out[i, C_RE1] = 0.5 * dt / inertia[i]
             continue
         beta, beta_r = self_resistance(mu, a[i])
         beta *= drag_factor[i]
@@ -259,6 +266,16 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
     if TRACER_RUN:
         vx, vy, vz = ux, uy, uz
         dx, dy, dz = vx * dt, vy * dt, vz * dt
+    elif sch == SCHEME_VERLET:
+        # velocity Verlet, first half: kick with the forces at the step's start, drift;
+        # the driver gives the second half kick with the forces at the end
+        h = cf[C_E1]
+        vx, vy, vz = vx + h * fx, vy + h * fy, vz + h * fz
+        dx, dy, dz = vx * dt, vy * dt, vz * dt
+        if ROTATION:
+            hr = cf[C_RE1]
+            wx, wy, wz = wx + hr * tx, wy + hr * ty, wz + hr * tz
+            q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, wx * dt, wy * dt, wz * dt)
     else:
         mob = cf[C_MOB]
         e1, f1, s_rr, s_vr, s_vv, s_od = (cf[C_E1], cf[C_F1], cf[C_SRR], cf[C_SVR],

@@ -11,6 +11,7 @@ from .ou import (
     SCHEME_NAMES,
     SCHEME_OVERDAMPED,
     SCHEME_TRACER,
+    SCHEME_VERLET,
     choose_scheme,
     ou_coefficients,
     ou_step,
@@ -20,6 +21,7 @@ from .quaternion import quat_from_rotvec, quat_mul, quat_rotate_vector, rotate_q
 
 __all__ = [
     "AUTO_OVERDAMPED_X", "SCHEME_EXACT", "SCHEME_NAMES", "SCHEME_OVERDAMPED", "SCHEME_TRACER",
+    "SCHEME_VERLET",
     "choose_scheme", "ou_coefficients", "ou_step", "overdamped_coefficients",
     "quat_from_rotvec", "quat_mul", "quat_rotate_vector", "rotate_quat",
 ]

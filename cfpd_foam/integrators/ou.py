@@ -35,7 +35,9 @@ Schemes (per particle; ``choose_scheme``):
                       dr = w dt + sqrt(2 D dt) z, D = kT tau / m = kT / beta,
                       and v is SET to w (the velocity has no memory);
     SCHEME_TRACER     massless fluid tracer, dr/dt = U(r) by classical RK4
-                      (``rk4``); no force, no noise.
+                      (``rk4``); no force, no noise;
+    SCHEME_VERLET     no fluid coupling (no drag, no Brownian force): velocity Verlet
+                      under the particle's own forces (``verlet``; the MD and DPD modes).
 The first two are one formula with different coefficients:
     v' = w + (v - w) e1 + s_vr z1 + s_vv z2,    dr = w dt + (v - w) f1 + s_rr z1.
 
@@ -62,7 +64,9 @@ from ..rng import normal_pair_s, normal_s
 SCHEME_EXACT = 0
 SCHEME_OVERDAMPED = 1
 SCHEME_TRACER = 2
-SCHEME_NAMES = {SCHEME_EXACT: "exact", SCHEME_OVERDAMPED: "overdamped", SCHEME_TRACER: "tracer"}
+SCHEME_VERLET = 3
+SCHEME_NAMES = {SCHEME_EXACT: "exact", SCHEME_OVERDAMPED: "overdamped", SCHEME_TRACER: "tracer",
+                SCHEME_VERLET: "verlet"}
 
 # 'auto' takes the overdamped scheme above this dt / tau.  Justification: for
 # constant w the two schemes differ in the position increment only by the
@@ -177,15 +181,16 @@ def choose_scheme(dt: float, tau: np.ndarray, requested: str = "auto") -> np.nda
         tau: (N,) (or scalar) relaxation times [s], finite and > 0.
         requested: 'auto' (exact OU when dt/tau <= AUTO_OVERDAMPED_X = 1e3,
             overdamped above; see the constant's comment), or 'exact',
-            'overdamped', 'tracer' to force one scheme for all.
+            'overdamped', 'tracer', 'verlet' to force one scheme for all.
 
     Returns:
-        (N,) int8 array of SCHEME_EXACT / SCHEME_OVERDAMPED / SCHEME_TRACER.
+        (N,) int8 array of SCHEME_EXACT / SCHEME_OVERDAMPED / SCHEME_TRACER /
+        SCHEME_VERLET.
 
     Raises:
         ValueError: unknown ``requested``, or dt / tau not finite and positive.
     """
-    names = ("auto", "exact", "overdamped", "tracer")
+    names = ("auto", "exact", "overdamped", "tracer", "verlet")
     if requested not in names:
         raise ValueError(f"integrator scheme must be one of {names}; got {requested!r}")
     dt_a = _as_positive("dt", dt)
@@ -195,7 +200,8 @@ def choose_scheme(dt: float, tau: np.ndarray, requested: str = "auto") -> np.nda
     if requested == "auto":
         x = float(dt_a) / tau_a
         return np.where(x <= AUTO_OVERDAMPED_X, SCHEME_EXACT, SCHEME_OVERDAMPED).astype(np.int8)
-    sid = {"exact": SCHEME_EXACT, "overdamped": SCHEME_OVERDAMPED, "tracer": SCHEME_TRACER}
+    sid = {"exact": SCHEME_EXACT, "overdamped": SCHEME_OVERDAMPED, "tracer": SCHEME_TRACER,
+           "verlet": SCHEME_VERLET}
     return np.full(tau_a.shape, sid[requested], dtype=np.int8)
 
 

@@ -1,8 +1,9 @@
-"""Velocity Verlet for the conservative (MD) mode: kick - drift - (new forces) - kick.
+"""Velocity Verlet for the modes without fluid coupling (MD, DPD): kick - drift - (new
+forces) - kick.
 
-    v(t + dt/2) = v(t) + (dt / 2) F(t) / m            verlet_half_kick
-    r(t + dt)   = r(t) + dt v(t + dt/2)                verlet_drift
-    v(t + dt)   = v(t + dt/2) + (dt / 2) F(t + dt) / m  verlet_half_kick
+    v(t + dt/2) = v(t) + (dt / 2) F(t) / m            the step kernel (scheme verlet)
+    r(t + dt)   = r(t) + dt v(t + dt/2)                the step kernel, with the walk
+    v(t + dt)   = v(t + dt/2) + (dt / 2) F(t + dt) / m  verlet_half_kick (lockstep driver)
 
 Symplectic and time-reversible, second order (Swope, Andersen, Berens, Wilson,
 J. Chem. Phys. 76 (1982) 637): the energy error stays bounded, O(dt^2), with no drift
@@ -14,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["verlet_half_kick", "verlet_drift"]
+__all__ = ["verlet_half_kick"]
 
 
 @nb.njit(cache=True)
@@ -28,13 +29,3 @@ def verlet_half_kick(vel: np.ndarray, force: np.ndarray, m: np.ndarray, dt: floa
             vel[i, 0] += c * force[i, 0]
             vel[i, 1] += c * force[i, 1]
             vel[i, 2] += c * force[i, 2]
-
-
-@nb.njit(cache=True)
-def verlet_drift(pos: np.ndarray, vel: np.ndarray, dt: float, active: np.ndarray) -> None:
-    """r += dt v in place; pos (N, 3) [m], vel (N, 3) [m/s], dt [s]."""
-    for i in range(pos.shape[0]):
-        if active[i]:
-            pos[i, 0] += dt * vel[i, 0]
-            pos[i, 1] += dt * vel[i, 1]
-            pos[i, 2] += dt * vel[i, 2]

@@ -25,7 +25,7 @@ import math
 import numba as nb
 
 from ..collide import wall_rebound
-from ..integrators.ou import SCHEME_EXACT, SCHEME_TRACER
+from ..integrators.ou import SCHEME_EXACT, SCHEME_TRACER, SCHEME_VERLET
 from ..mesh import WALK_INSIDE, nearest_wall, walk
 from ..particles import DEPOSIT, ESCAPE, REBOUND
 
@@ -53,7 +53,7 @@ def face_crossing(action, e_n, e_t, scheme, a, J, rx, ry, rz, x1, y1, z1, tc, nx
     from p (just inside the crossing point) to the mirrored end e; for CROSS_ESCAPED p is
     the crossing point; for CROSS_DEPOSITED p is the centre of the sphere touching the
     face (crossing point + a n_in).  Velocities change only for rebound/reflect, and only
-    for schemes with a velocity of their own (exact, tracer).
+    for schemes with a velocity of their own (exact, tracer, verlet).
     """
     cx = rx + tc * (x1 - rx)
     cy = ry + tc * (y1 - ry)
@@ -68,7 +68,7 @@ def face_crossing(action, e_n, e_t, scheme, a, J, rx, ry, rz, x1, y1, z1, tc, nx
     x1 -= 2.0 * pen * nx
     y1 -= 2.0 * pen * ny
     z1 -= 2.0 * pen * nz
-    if scheme == SCHEME_EXACT or scheme == SCHEME_TRACER:
+    if scheme == SCHEME_EXACT or scheme == SCHEME_TRACER or scheme == SCHEME_VERLET:
         if action == REBOUND:
             vx, vy, vz, wx, wy, wz = wall_rebound(vx, vy, vz, wx, wy, wz, nx, ny, nz, a,
                                                   e_n, e_t, J)
@@ -127,7 +127,7 @@ def wall_contact(geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal, b
         c = c2
         rx, ry, rz = x1, y1, z1
         status = CONTACT_MOVED
-        if scheme == SCHEME_EXACT:
+        if scheme == SCHEME_EXACT or scheme == SCHEME_VERLET:
             vn = vx * nx + vy * ny + vz * nz
             if vn < 0.0:
                 vx, vy, vz, wx, wy, wz = wall_rebound(vx, vy, vz, wx, wy, wz, nx, ny, nz, a,

@@ -1,0 +1,44 @@
+"""The modes of the one engine (chapter section 2): MD, BD, DPD, SD, DEM and DHD as
+presets of its switches.
+
+The chapter's claim is that molecular, Brownian, dissipative-particle, Stokesian and
+granular dynamics are one method with mechanisms switched on or off.  A mode is a preset
+of the settings entries that switch them (``constant/trackProperties``, ``mode`` or
+``--mode``): its ``fixed`` entries define it (the same entry given with another value is
+an error naming both), its ``defaults`` are switched on unless the entry is given.  Any
+single mechanism stays switchable by its own entry ("mode none").
+
+- MD: no fluid coupling (velocity Verlet under the particles' own forces), Lennard-Jones.
+- BD: Stokes drag and the Brownian force, no interactions (the one-particle engine).
+- DPD: velocity Verlet with the DPD soft repulsion and the Groot-Warren thermostat.
+- SD: the grand mobility of all particles, overdamped, no noise.
+- DEM: collisions during each step, rotation, gravity, drag (model inertial unless set).
+- DHD: Brownian motion with hydrodynamic interactions and collisions (and any pair or
+  wall forces switched on).
+"""
+
+from __future__ import annotations
+
+MODES: dict[str, dict[str, dict[str, str]]] = {
+    "none": {"fixed": {}, "defaults": {}},
+    "MD": {"fixed": {"model": "inertial", "integrator": "verlet",
+                     "hydrodynamics.enabled": "false"},
+           "defaults": {"pairForces.lennardJones.enabled": "true"}},
+    "BD": {"fixed": {"model": "brownian", "hydrodynamics.enabled": "false",
+                     "collisions.enabled": "false"}, "defaults": {}},
+    "DPD": {"fixed": {"model": "inertial", "integrator": "verlet",
+                      "hydrodynamics.enabled": "false"},
+            "defaults": {"pairForces.dpdRepulsion.enabled": "true",
+                         "pairForces.dpdThermostat.enabled": "true"}},
+    "SD": {"fixed": {"model": "inertial", "integrator": "overdamped",
+                     "hydrodynamics.enabled": "true"}, "defaults": {}},
+    "DEM": {"fixed": {"collisions.enabled": "true", "hydrodynamics.enabled": "false"},
+            "defaults": {"model": "inertial"}},
+    "DHD": {"fixed": {"model": "brownian", "hydrodynamics.enabled": "true",
+                      "collisions.enabled": "true"}, "defaults": {}},
+}
+MODE_HELP = ("none (each mechanism by its own entries) | MD (no fluid coupling: velocity "
+             "Verlet, Lennard-Jones) | BD (Stokes drag + Brownian force, no interactions) | "
+             "DPD (velocity Verlet, DPD soft repulsion + Groot-Warren thermostat) | SD (grand "
+             "mobility, overdamped, no noise) | DEM (collisions, rotation, gravity, drag) | "
+             "DHD (Brownian + hydrodynamic interactions + collisions)")
