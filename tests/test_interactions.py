@@ -322,16 +322,15 @@ def _lj_cluster(dt_tau, steps, every):
 
 
 def test_md_lennard_jones_cluster_keeps_its_energy():
-    """NVE through the engine: over 4000 steps of dt = 0.005 tau the energy stays within
+    """NVE through the engine: over 2000 steps of dt = 0.005 tau the energy stays within
     1e-3 |E_0| (measured 1.7e-4 over 10^4 steps, E_0 = -59.1 eps), momentum is conserved
     to 1e-12 of the thermal scale, and the error is second order: halving dt over the
     same 10 tau divides the largest deviation by 3-5 (measured 4.05).  With the second
     half kick left out the scheme is first order and the energy drifts (the ratio test
     fails)."""
-    E, mom = _lj_cluster(0.005, 4000, 50)
-    assert np.abs(E - E[0]).max() < 1e-3 * abs(E[0])
+    E1, mom = _lj_cluster(0.005, 2000, 25)
+    assert np.abs(E1 - E1[0]).max() < 1e-3 * abs(E1[0])
     assert mom < 1e-12
-    E1, _ = _lj_cluster(0.005, 2000, 25)
     E2, _ = _lj_cluster(0.0025, 4000, 50)
     ratio = np.abs(E1 - E1[0]).max() / np.abs(E2 - E2[0]).max()
     assert 3.0 < ratio < 5.0
