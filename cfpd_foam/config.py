@@ -969,6 +969,17 @@ def _apply_mode(ctx: _Ctx, vals: dict[str, Any]) -> None:
             "own forces only. Use model inertial, or another integrator.")
 
 
+def _require(ctx: _Ctx, section: str, values: Mapping[str, Any]) -> None:
+    """A switched-on part whose parameter has no default needs it given."""
+    for name, v in values.items():
+        if v is None:
+            key = f"{section}.{name}"
+            raise ConfigError(
+                f"{ctx.where(key)}: entry '{key}' is required when {section} is on (it has "
+                f"no default). {_ENTRIES[key].help}: give it, e.g. `--set {key}=...`, or "
+                f"switch {section} off.")
+
+
 def _show(x: Any) -> str:
     return ("true" if x else "false") if isinstance(x, bool) else str(x)
 
@@ -988,7 +999,9 @@ def _pair_forces(ctx: _Ctx, get, vals: Mapping[str, Any], top: Mapping[str, Any]
                 f"{ctx.where(key)}: entry '{key}': the pair term {name} applies to model "
                 f"{' or '.join(part.models)}, not {model}. {ctx.fix(key)} Switch it off "
                 "or change 'model'.")
-        out.append((name, {p.name: get(f"pairForces.{name}.{p.name}") for p in part.params}))
+        values = {p.name: get(f"pairForces.{name}.{p.name}") for p in part.params}
+        _require(ctx, f"pairForces.{name}", values)
+        out.append((name, values))
     interacting = (bool(out) or top["collisions"] or top["hydrodynamics"]
                    or top["integrator"] == "verlet")
     first = ("collisions.enabled" if top["collisions"] else "hydrodynamics.enabled"
@@ -1026,7 +1039,9 @@ def _wall_forces(ctx: _Ctx, get, top: Mapping[str, Any]) -> tuple[tuple[str, dic
             raise ConfigError(
                 f"{ctx.where('driver')}: entry 'driver' is fused, but '{key}' is on: wall "
                 "forces run in the lockstep driver. Set 'driver' to lockstep or auto.")
-        out.append((name, {p.name: get(f"wallForces.{name}.{p.name}") for p in part.params}))
+        values = {p.name: get(f"wallForces.{name}.{p.name}") for p in part.params}
+        _require(ctx, f"wallForces.{name}", values)
+        out.append((name, values))
     return tuple(out)
 
 

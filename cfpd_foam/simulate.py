@@ -261,6 +261,10 @@ def run_wall_forces(cfg: cfgmod.TrackConfig, a_max: float) -> WallForceSetup | N
     return WallForceSetup(names, pars, reach)
 
 
+# the largest number of particles accepted with many-body hydrodynamics (an O(N^2) step)
+HYDRO_MAX_PARTICLES = 5000
+
+
 def run_hydro(cfg: cfgmod.TrackConfig, scheme: np.ndarray, kT: float,
               terms: dict) -> HydroSetup | None:
     """The hydrodynamics of the run (None when off); refuses, with the entries to change,
@@ -282,6 +286,13 @@ def run_hydro(cfg: cfgmod.TrackConfig, scheme: np.ndarray, kT: float,
         raise cfgmod.ConfigError(
             f"{where}: with hydrodynamics only constant force terms (gravity) and "
             f"pairForces apply; switch off {', '.join('forces.' + t for t in other)}.")
+    if cfg.hydro_interactions and scheme.size > HYDRO_MAX_PARTICLES:
+        raise cfgmod.ConfigError(
+            f"{where}: {scheme.size} particles with hydrodynamic interactions: the grand "
+            f"mobility costs O(N^2) per step (about 3 s per step at N = 1000 on 2 cores), "
+            f"so this run would not finish; at most {HYDRO_MAX_PARTICLES} are accepted. "
+            "Reduce nParticles, or set 'hydrodynamics.interactions false' (wall hindrance "
+            "only).")
     opts = HydroOptions(level=cfg.hydro_level, interactions=cfg.hydro_interactions,
                         wall_hindrance=cfg.hydro_wall_hindrance,
                         sqrt_method=cfg.hydro_sqrt_method, lanczos_tol=cfg.hydro_lanczos_tol)

@@ -1,0 +1,91 @@
+"""Tests of cfpd_foam.modes: the modes are presets of the engine's switches, their fixed
+entries cannot be contradicted, and every mechanism stays switchable by its own entry.
+(The mechanisms themselves are tested through the engine in test_interactions.py.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cfpd_foam import config as cfgmod
+from cfpd_foam.modes import MODES
+
+
+@pytest.fixture()
+def case(tmp_path):
+    """A case without trackProperties (all defaults), with the fluid and gravity files."""
+    (tmp_path / "constant").mkdir()
+    (tmp_path / "system").mkdir()
+    (tmp_path / "constant" / "transportProperties").write_text(
+        "transportModel Newtonian;\nnu [0 2 -1 0 0 0 0] 1e-06;\n")
+    (tmp_path / "constant" / "g").write_text(
+        "dimensions [0 1 -2 0 0 0 0];\nvalue (0 0 -9.81);\n")
+    return tmp_path
+
+
+DPD_PARAMS = {"pairForces.dpdRepulsion.rc": "1e-6", "pairForces.dpdThermostat.rc": "1e-6",
+              "pairForces.dpdThermostat.gamma": "1e-9"}
+
+
+@pytest.mark.parametrize("mode, model, integrator, collisions, hydro, pairs", [
+    ("MD", "inertial", "verlet", False, False, ["lennardJones"]),
+    ("BD", "brownian", "auto", False, False, []),
+    ("DPD", "inertial", "verlet", False, False, ["dpdRepulsion", "dpdThermostat"]),
+    ("SD", "inertial", "overdamped", False, True, []),
+    ("DEM", "inertial", "auto", True, False, []),
+    ("DHD", "brownian", "auto", True, True, []),
+])
+def test_mode_presets(case, mode, model, integrator, collisions, hydro, pairs):
+    over = {"mode": mode, **(DPD_PARAMS if mode == "DPD" else {})}
+    cfg = cfgmod.load_config(case, over)
+    assert (cfg.model, cfg.integrator, cfg.collisions, cfg.hydrodynamics) == (
+        model, integrator, collisions, hydro)
+    assert [n for n, _ in cfg.pair_forces] == pairs
+    from cfpd_foam.simulate import run_driver
+
+    assert run_driver(cfg) == ("fused" if mode == "BD" else "lockstep")
+
+
+def test_a_mode_cannot_be_contradicted(case):
+    with pytest.raises(cfgmod.ConfigError, match="entry 'model' is brownian, but 'mode MD' "
+                       "means model inertial"):
+        cfgmod.load_config(case, {"mode": "MD", "model": "brownian"})
+    with pytest.raises(cfgmod.ConfigError, match="'collisions.enabled' is false, but 'mode "
+                       "DEM'"):
+        cfgmod.load_config(case, {"mode": "DEM", "collisions.enabled": "false"})
+    with pytest.raises(cfgmod.ConfigError, match="velocity Verlet moves finite particles"):
+        cfgmod.load_config(case, {"integrator": "verlet", "model": "brownian"})
+
+
+def test_defaults_of_a_mode_can_be_switched_off(case):
+    """MD switches Lennard-Jones on unless the entry is given: off, it is off."""
+    cfg = cfgmod.load_config(case, {"mode": "MD", "pairForces.lennardJones.enabled": "false",
+                                    "pairForces.dlvo.enabled": "true"})
+    assert [n for n, _ in cfg.pair_forces] == ["dlvo"]
+
+
+def test_a_required_parameter_is_named(case):
+    with pytest.raises(cfgmod.ConfigError, match="'pairForces.dpdRepulsion.rc' is required"):
+        cfgmod.load_config(case, {"mode": "DPD"})
+
+
+def test_hydrodynamics_refuses_what_it_cannot_do(pipe_loaded, pipe_case):
+    """Too many particles for the O(N^2) mobility, and inertia-resolving steps, are
+    errors naming the entries to change."""
+    from cfpd_foam.simulate import prepare
+
+    cfg = cfgmod.load_config(pipe_case, {"hydrodynamics.enabled": "true",
+                                         "nParticles": "6000"})
+    with pytest.raises(cfgmod.ConfigError, match="6000 particles with hydrodynamic"):
+        prepare(cfg, pipe_loaded)
+    cfg = cfgmod.load_config(pipe_case, {"hydrodynamics.enabled": "true", "nParticles": "10",
+                                         "integrator": "exact"})
+    with pytest.raises(cfgmod.ConfigError, match="integrator overdamped"):
+        prepare(cfg, pipe_loaded)
+
+
+def test_every_mode_is_documented():
+    help_text = cfgmod._ENTRIES["mode"].help
+    for m in MODES:
+        assert m in help_text
+    assert np.all([set(p) == {"fixed", "defaults"} for p in MODES.values()])
