@@ -143,7 +143,7 @@ def test_choose_scheme_and_validation():
     assert np.all(choose_scheme(1.0, tau, "tracer") == SCHEME_TRACER)
     assert choose_scheme(1.0, 2.0).shape == (1,)
     with pytest.raises(ValueError, match="one of"):
-        choose_scheme(1.0, tau, "verlet")
+        choose_scheme(1.0, tau, "leapfrog")
     for bad_dt in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="dt"):
             choose_scheme(bad_dt, tau)
