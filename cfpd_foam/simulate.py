@@ -243,22 +243,29 @@ def run_driver(cfg: cfgmod.TrackConfig) -> str:
                            or cfg.hydrodynamics or cfg.integrator == "verlet") else "fused")
 
 
+def _pack_interaction_terms(cfg: cfgmod.TrackConfig, reg: dict, enabled, a_max: float
+                            ) -> tuple[tuple[str, ...], tuple[np.ndarray, ...], float]:
+    """Names, packed parameters and largest reach [m] (for radii <= a_max [m]) of the
+    enabled pair or wall terms ((name, values) pairs) of registry reg; a combination of
+    parameters a term refuses is a ConfigError naming the settings file."""
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    names = tuple(name for name, _ in enabled)
+    try:
+        pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t),
+                                          np.float64) for name, values in enabled)
+    except ValueError as exc:
+        raise cfgmod.ConfigError(f"{cfg.source}: {exc}") from None
+    reach = max(float(reg[name].reach(values, a_max)) for name, values in enabled)
+    return names, pars, reach
+
+
 def run_wall_forces(cfg: cfgmod.TrackConfig, a_max: float) -> WallForceSetup | None:
     """The packed sphere-wall force terms of the run (None without any) and their largest
     reach [m]."""
     if not cfg.wall_forces or cfg.model == "tracer":
         return None
-    reg = wall_terms()
-    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
-                     temperature=cfg.temperature)
-    names = tuple(name for name, _ in cfg.wall_forces)
-    try:
-        pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t),
-                                          np.float64) for name, values in cfg.wall_forces)
-    except ValueError as exc:   # a combination of parameters the term refuses
-        raise cfgmod.ConfigError(f"{cfg.source}: {exc}") from None
-    reach = max(float(reg[name].reach(values, a_max)) for name, values in cfg.wall_forces)
-    return WallForceSetup(names, pars, reach)
+    return WallForceSetup(*_pack_interaction_terms(cfg, wall_terms(), cfg.wall_forces, a_max))
 
 
 # the largest number of particles accepted with many-body hydrodynamics (an O(N^2) step)
@@ -304,17 +311,8 @@ def run_pairs(cfg: cfgmod.TrackConfig, a_max: float) -> PairSetup | None:
     [m] for particles of radius <= a_max [m], keyed by the run's seed."""
     if not cfg.pair_forces or cfg.model == "tracer":
         return None
-    reg = pair_terms()
-    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
-                     temperature=cfg.temperature)
-    names = tuple(name for name, _ in cfg.pair_forces)
-    try:
-        pars = tuple(np.ascontiguousarray(reg[name].pack(values, ctx, cfg.delta_t),
-                                          np.float64) for name, values in cfg.pair_forces)
-    except ValueError as exc:   # a combination of parameters the term refuses
-        raise cfgmod.ConfigError(f"{cfg.source}: {exc}") from None
-    reach = max(float(reg[name].reach(values, a_max)) for name, values in cfg.pair_forces)
-    return PairSetup(names, pars, reach, int(cfg.seed))
+    return PairSetup(*_pack_interaction_terms(cfg, pair_terms(), cfg.pair_forces, a_max),
+                     int(cfg.seed))
 
 
 def run_drag(cfg: cfgmod.TrackConfig, particles: ParticleSet) -> tuple[np.ndarray, set]:
