@@ -349,8 +349,9 @@ SCHEMA: tuple[Entry, ...] = (
     _e("patches.<patch>.type", None, "", "per patch (a name, or a \"regex\" in quotes): "
        f"{_PATCH_TYPES} (reflect: a particle whose centre crosses the patch is mirrored "
        "back into the domain); default by patch type: wall -> deposit, symmetry/"
-       "symmetryPlane/wedge -> rebound, others -> escape where the flow leaves the domain "
-       "(or none crosses), reflect where it enters (an inlet)", word(tuple(PATCH_ACTIONS))),
+       "symmetryPlane -> rebound, others -> escape where the flow leaves the domain "
+       "(or none crosses), reflect where it enters (an inlet); cyclic, cyclicAMI and an "
+       "axisymmetric case's two wedge patches: always onto the partner patch (no entry)", word(tuple(PATCH_ACTIONS))),
     _e("patches.<patch>.e", "1", "", "normal restitution coefficient, in [0, 1] (rebound)",
        number(0.0, False, 1.0)),
     _e("patches.<patch>.et", "1", "", "tangential restitution coefficient, in [-1, 1] "

@@ -24,6 +24,23 @@ Every transform is checked: the image of every face centre of the patch must lie
 partner patch (within the partner's largest face), else the case is refused naming the
 boundary file and the patch.
 
+Axisymmetric ``wedge`` patches (the front and back planes of a one-cell-thick wedge) are
+paired the same way: a particle whose centre crosses one is rotated about the wedge axis
+by the wedge angle onto the other, position, velocity, angular velocity and orientation
+alike, and walks on inside the wedge.  A rotation about the axis keeps the distance r to
+the axis and the axial coordinate, so the tracked (r, z) motion is that of the full
+axisymmetric body, swirl included (a mirror would reverse the swirl).  OpenFOAM v1912's
+own tracker instead keeps a particle on the wedge's mid-plane: ``KinematicParcel::move``
+takes ``particle::deviationFromMeshCentre`` off every step's displacement, i.e. the
+component along the wedge normal (``polyMesh::geometricD`` is -1 there) is set to the
+mesh's centre (``meshTools::constrainToMeshCentre``), and ``particle::hitWedgePatch`` is a
+fatal "should not be possible".  That projection keeps z but not r off the mid-plane; the
+rotation here keeps both.  The pair is found from the patch types (exactly two
+``wedge`` patches with faces; otherwise the wedges stay mirrors), the rotation from the
+face geometry (the ``unknown`` rule below), checked like a cyclic pair's.  OpenFOAM writes
+no value on a wedge face; its face value is the owner cell's turned by half the wedge
+angle onto the face (``wedgeFvPatchField``, ``transform(faceT, ...)``), as here.
+
 A transform is ``x' = R x + t`` (R (3, 3) proper orthogonal); velocities and angular
 velocities turn with R and the orientation quaternion is pre-multiplied by R's.  The
 kernels' table (``CyclicTable``) holds, per patch, R, t and R's quaternion, the partner
@@ -42,11 +59,30 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 CYCLIC_TYPES = ("cyclic", "cyclicAMI")
+WEDGE = "wedge"
 N_XFORM = 16   # R (9, row-major), t (3), quaternion of R (w, x, y, z)
 
 
 class CyclicError(ValueError):
     """A cyclic pair cannot be used (partner missing, transform that does not match)."""
+
+
+def wedge_pair(patch_types, patch_sizes=None) -> tuple[int, int] | None:
+    """The indices of a mesh's two ``wedge`` patches (those with faces, when ``patch_sizes``
+    (P,) is given), or None unless there are exactly two."""
+    idx = [i for i, t in enumerate(patch_types) if t == WEDGE
+           and (patch_sizes is None or patch_sizes[i] > 0)]
+    return (idx[0], idx[1]) if len(idx) == 2 else None
+
+
+def coupled_mask(patch_types, patch_sizes=None) -> np.ndarray:
+    """(P,) bool: patches a particle crosses onto a partner (cyclic, cyclicAMI, and the
+    two wedge patches of an axisymmetric case, ``wedge_pair``)."""
+    m = np.array([t in CYCLIC_TYPES for t in patch_types], dtype=bool)
+    wp = wedge_pair(patch_types, patch_sizes)
+    if wp is not None:
+        m[list(wp)] = True
+    return m
 
 
 @dataclass
@@ -246,9 +282,11 @@ def cyclic_table(mesh, entries: dict[str, dict], where: str = "constant/polyMesh
     """
     tab = identity_table(mesh)
     names = list(mesh.patch_names)
-    cyc = [i for i, t in enumerate(mesh.patch_types) if t in CYCLIC_TYPES]
+    sizes = np.bincount(mesh.bface_patch, minlength=len(names))
+    cyc = [int(i) for i in np.flatnonzero(coupled_mask(mesh.patch_types, sizes))]
     if not cyc:
         return tab
+    wp = wedge_pair(mesh.patch_types, sizes)
     faces_of = {i: np.flatnonzero(mesh.bface_patch == i) for i in range(len(names))}
     ptr = np.zeros(len(names) + 1, np.int64)
     tet_lists = []
@@ -262,6 +300,15 @@ def cyclic_table(mesh, entries: dict[str, dict], where: str = "constant/polyMesh
         name = names[i]
         w = f"{where}: patch '{name}' ({mesh.patch_types[i]})"
         entry = entries.get(name, {})
+        if mesh.patch_types[i] == WEDGE:
+            j = wp[1] if i == wp[0] else wp[0]
+            entry = {"transform": "unknown"}     # the rotation from the face geometry
+            other = names[j]
+            R, t, desc = _pair_from_faces(mesh, entry, w, faces_of[i], faces_of[j], other)
+            _store(mesh, tab, i, j, R, t, faces_of[i], faces_of[j])
+            if i < j:
+                tab.pairs.append(f"{name} <-> {other} (wedge): {desc}")
+            continue
         other = entry.get("neighbourPatch")
         if other is None:
             raise CyclicError(f"{w}: no 'neighbourPatch' entry. Name the partner patch.")
@@ -277,22 +324,37 @@ def cyclic_table(mesh, entries: dict[str, dict], where: str = "constant/polyMesh
         fa, fb = faces_of[i], faces_of[j]
         if fa.size == 0 or fb.size == 0:
             continue      # an empty patch (e.g. on a processor) has nothing to cross
-        cA, aA, _ = _tri_geometry(mesh, fa)
-        cB, aB, rB = _tri_geometry(mesh, fb)
-        R, t, desc = pair_transform(entry, w, cA, aA, cB, aB)
-        check_transform(R, t, cA, cB, rB, w, other)
-        tab.xform[i, :9] = R.ravel()
-        tab.xform[i, 9:12] = t
-        tab.xform[i, 12:] = matrix_quaternion(R)
-        tab.partner[i] = j
-        # hints: the partner triangle nearest to each triangle's image, its owner tet
-        _, near = cKDTree(cB).query(cA @ R.T + t)
-        ht = mesh.bface_tet[fb[near]]
-        tab.hint_tet[fa] = ht
-        tab.hint_xyz[fa] = mesh.centroids[ht]
+        R, t, desc = _pair_from_faces(mesh, entry, w, fa, fb, other)
+        _store(mesh, tab, i, j, R, t, fa, fb)
         if i < j:
             tab.pairs.append(f"{name} <-> {other} ({mesh.patch_types[i]}): {desc}")
     return tab
+
+
+def _pair_from_faces(mesh, entry: dict, w: str, fa: np.ndarray, fb: np.ndarray,
+                     other: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """``pair_transform`` of boundary triangles fa onto fb of a TetMesh, checked."""
+    cA, aA, _ = _tri_geometry(mesh, fa)
+    cB, aB, rB = _tri_geometry(mesh, fb)
+    R, t, desc = pair_transform(entry, w, cA, aA, cB, aB)
+    check_transform(R, t, cA, cB, rB, w, other)
+    return R, t, desc
+
+
+def _store(mesh, tab: CyclicTable, i: int, j: int, R: np.ndarray, t: np.ndarray,
+           fa: np.ndarray, fb: np.ndarray) -> None:
+    """Patch i's row of the table: the transform onto j and the partner-side hints (the
+    partner triangle nearest to each triangle's image, its owner tet)."""
+    tab.xform[i, :9] = R.ravel()
+    tab.xform[i, 9:12] = t
+    tab.xform[i, 12:] = matrix_quaternion(R)
+    tab.partner[i] = j
+    cB = mesh.bface_xyz[fb].reshape(-1, 3, 3).mean(axis=1)
+    cA = mesh.bface_xyz[fa].reshape(-1, 3, 3).mean(axis=1)
+    _, near = cKDTree(cB).query(cA @ R.T + t)
+    ht = mesh.bface_tet[fb[near]]
+    tab.hint_tet[fa] = ht
+    tab.hint_xyz[fa] = mesh.centroids[ht]
 
 
 def read_entries(case_dir: str | Path) -> tuple[dict[str, dict], str]:
@@ -330,13 +392,16 @@ def coupled_face_values(fc, cells: np.ndarray, k: int) -> dict[str, np.ndarray]:
     from .foam.polytets import cell_centres_volumes, face_centres_areas
 
     pats = [p for p in fc.patches if p.type in CYCLIC_TYPES and p.size > 0]
-    if not pats:
+    wp = wedge_pair([p.type for p in fc.patches], [p.size for p in fc.patches])
+    if not pats and wp is None:
         return {}
     entries, where = read_entries(fc.path)
     fctr, farea = face_centres_areas(fc.points, fc.face_offsets, fc.face_points)
+    out = {}
+    if wp is not None:
+        out.update(_wedge_face_values(fc, wp, cells, k, fctr, farea, where))
     cctr, _ = cell_centres_volumes(fctr, farea, fc.owner, fc.neighbour, fc.n_cells)
     by_name = {p.name: p for p in fc.patches}
-    out = {}
     for pa in pats:
         w = f"{where}: patch '{pa.name}' ({pa.type})"
         other = str(entries.get(pa.name, {}).get("neighbourPatch"))
@@ -364,6 +429,40 @@ def coupled_face_values(fc, cells: np.ndarray, k: int) -> dict[str, np.ndarray]:
     return out
 
 
+def rotation_axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix R (3, 3)."""
+    ang = float(np.arccos(np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)))
+    ax = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    n = np.linalg.norm(ax)
+    return (ax / n if n > 0 else np.array([1.0, 0.0, 0.0])), ang
+
+
+def _wedge_face_values(fc, wp: tuple[int, int], cells: np.ndarray, k: int,
+                       fctr: np.ndarray, farea: np.ndarray, where: str
+                       ) -> dict[str, np.ndarray]:
+    """Face values on the two wedge patches: the owner cell's value turned by half the
+    wedge angle onto the face (OpenFOAM's ``wedgeFvPatchField``).  For patch A with the
+    rotation R (axis k, angle alpha) onto B, the face's frame is the cell's (the mid-plane)
+    turned by -alpha/2: U_f = H U_c, G_f = H G_c H^T with H = rotation(k, -alpha/2)."""
+    out = {}
+    pa, pb = fc.patches[wp[0]], fc.patches[wp[1]]
+    for a, b in ((pa, pb), (pb, pa)):
+        w = f"{where}: patch '{a.name}' (wedge)"
+        fa = np.arange(a.start, a.start + a.size)
+        fb = np.arange(b.start, b.start + b.size)
+        R, _, _ = pair_transform({"transform": "unknown"}, w, fctr[fa], farea[fa],
+                                 fctr[fb], farea[fb])
+        axis, ang = rotation_axis_angle(R)
+        H = rotation_matrix(axis, -0.5 * ang)
+        c = cells[fc.owner[fa]]
+        if k == 3:
+            out[a.name] = c @ H.T
+        else:
+            out[a.name] = np.einsum("ij,njk,lk->nil", H, c.reshape(-1, 3, 3),
+                                    H).reshape(-1, 9)
+    return out
+
+
 def _interpolate(mesh, pts: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Linear interpolation (in the tets) of vertex values (V, k) at pts (N, 3) [m];
     returns (values (N, k), found (N,) bool)."""
@@ -378,6 +477,43 @@ def _interpolate(mesh, pts: np.ndarray, values: np.ndarray) -> tuple[np.ndarray,
     lam = np.column_stack([1.0 - l123.sum(axis=1), l123])
     out = np.einsum("nk,nkj->nj", lam, values[mesh.tets[c]])
     return out, found
+
+
+def turn_wedge_vertices(mesh, table: CyclicTable, U: np.ndarray, G: np.ndarray) -> int:
+    """Put the boundary values of an axisymmetric wedge onto the wedge planes (in place).
+
+    The faces of the other patches of a one-cell wedge (walls, inlets) have their centres
+    on the mid-plane, and so have the values imposed there (a rotating wall's Omega x r);
+    a vertex on a wedge plane that takes such a value gets it turned about the axis by
+    half the wedge angle onto its plane (U <- H U, G <- H G H^T, H as in
+    ``_wedge_face_values``).  A vertex on the axis (on both wedge planes) keeps only the
+    axial component of U, as an axisymmetric field has there.  Returns the number of
+    vertices changed.
+    """
+    wp = [int(p) for p in np.flatnonzero(table.partner >= 0)
+          if mesh.patch_types[p] == WEDGE]
+    if len(wp) != 2:
+        return 0
+    coupled = table.partner >= 0
+    nv = mesh.points.shape[0]
+    on = {p: np.zeros(nv, bool) for p in wp}
+    for p in wp:
+        on[p][mesh.bfaces[mesh.bface_patch == p].ravel()] = True
+    on_other = np.zeros(nv, bool)
+    on_other[mesh.bfaces[~coupled[mesh.bface_patch]].ravel()] = True
+    axis_v = on[wp[0]] & on[wp[1]]
+    n = 0
+    for p in wp:
+        R = table.xform[p, :9].reshape(3, 3)
+        k, ang = rotation_axis_angle(R)
+        H = rotation_matrix(k, -0.5 * ang)
+        v = np.flatnonzero(on[p] & on_other & ~axis_v)
+        U[v] = U[v] @ H.T
+        G[v] = np.einsum("ij,njk,lk->nil", H, G[v], H)
+        n += v.size
+    v = np.flatnonzero(axis_v)
+    U[v] = np.outer(U[v] @ k, k)
+    return n + v.size
 
 
 def average_across_pairs(mesh, table: CyclicTable, U: np.ndarray, G: np.ndarray) -> int:

@@ -6,9 +6,11 @@ Each patch of the mesh gets one action (``particles.DEPOSIT``, ``REBOUND``, ``ES
 last quoted (regex) entry matching the whole name; otherwise the default for the patch:
 
 - ``wall``: deposit (the surface of the particle touches it and sticks);
-- ``symmetry``, ``symmetryPlane``, ``wedge``: rebound, e = et = 1 (a mirror);
-- ``cyclic``, ``cyclicAMI``: cyclic (always: the particle crosses to the partner patch,
-  ``cfpd_foam.cyclic``; a ``patches`` entry naming one is refused);
+- ``symmetry``, ``symmetryPlane``: rebound, e = et = 1 (a mirror);
+- ``cyclic``, ``cyclicAMI``, and the two ``wedge`` patches of an axisymmetric case:
+  cyclic (always: the particle crosses to the partner patch, turned about the wedge
+  axis for a wedge, ``cfpd_foam.cyclic``; a ``patches`` entry naming one is refused); a
+  wedge patch that is not one of exactly two rebounds as a mirror;
 - any other (open) patch: escape if the net volumetric flux through it leaves the domain
   or is about zero (an outlet), reflect if it enters (an inlet): a particle whose centre
   crosses an inlet, e.g. a Brownian one diffusing upstream, is mirrored back into the
@@ -27,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .config import PatchInteraction, PatchRule
-from .cyclic import CYCLIC_TYPES
+from .cyclic import coupled_mask
 from .particles import CYCLIC, DEPOSIT, PATCH_ACTIONS, REBOUND, REFLECT
 from .settings_types import ConfigError
 
@@ -103,6 +105,7 @@ def patch_interactions(rules: Sequence[PatchRule], patch_names: Sequence[str],
     if len(names) != len(types) or len(names) != len(patch_flux):
         raise ValueError("patch_names, patch_types and patch_flux must have the same length")
     listing = ", ".join(f"{n} ({t})" for n, t in zip(names, types, strict=True))
+    cyclic = coupled_mask(types)
     chosen: list[PatchInteraction | None] = [None] * len(names)
     exact = [False] * len(names)
     for rule in rules:
@@ -117,7 +120,7 @@ def patch_interactions(rules: Sequence[PatchRule], patch_names: Sequence[str],
                 f"The mesh has: {listing}. Rename or remove the entry."
             )
         for i in hits:
-            if types[i] in CYCLIC_TYPES:
+            if cyclic[i]:
                 if not rule.regex:
                     raise ConfigError(
                         f"{rule.where}: entry 'patches.{rule.pattern}': patch "
@@ -128,7 +131,6 @@ def patch_interactions(rules: Sequence[PatchRule], patch_names: Sequence[str],
                 chosen[i], exact[i] = rule.interaction, True
             elif not exact[i]:
                 chosen[i] = rule.interaction
-    cyclic = np.array([t in CYCLIC_TYPES for t in types], dtype=bool)
     # the flux through a cyclic pair stays in the domain: not part of the throughput
     inflow = inflow_patches(np.where(cyclic, 0.0, np.asarray(patch_flux, np.float64)))
     inter = [c if c is not None else default_interaction(t, bool(f)) for c, t, f in

@@ -10,6 +10,8 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+import numpy as np
+
 BASHRC = Path("/usr/share/openfoam/etc/bashrc")
 
 HEADER = """FoamFile
@@ -118,6 +120,64 @@ boundaryField
 {
     #includeEtc "caseDicts/setConstraintTypes"
     "(bottom|top)" { type zeroGradient; }
+}
+""")
+    return solve(case, end)
+
+
+def wedge_pipe(case: Path, R: float = 1e-3, L: float = 2e-3, wedge_deg: float = 5.0,
+               cells: tuple[int, int] = (20, 4), Ubar: float = 0.01, omega: float = 0.0,
+               nu: float = 1.5e-5, end: int = 3000) -> Path:
+    """Write and solve an axisymmetric wedge of a periodic pipe in ``case``.
+
+    Axis x, radius R [m], length L [m] (cyclic pair ``inlet``/``outlet``), a wedge of
+    ``wedge_deg`` degrees symmetric about the x-y plane, one cell thick (patches ``front``
+    and ``back`` of type wedge, the collapsed ``axis`` an empty patch without faces);
+    ``cells`` = (radial, axial) divisions, prisms at the axis.  ``meanVelocityForce`` drives
+    the mean axial speed Ubar [m/s]; the wall (``walls``) turns about x at ``omega``
+    [rad/s] (rotatingWallVelocity).  The steady laminar solution (simpleFoam) is the exact
+    Navier-Stokes one: u_x = 2 Ubar (1 - r^2/R^2) and a rigid swirl u_phi = omega r.
+    """
+    nr, nx = cells
+    h = 0.5 * np.deg2rad(wedge_deg)
+    yc, zs = float(R * np.cos(h)), float(R * np.sin(h))
+    _write(case, "system/blockMeshDict", "dictionary", f"""scale 1;
+vertices ((0 0 0) ({L} 0 0) ({L} {yc!r} {-zs!r}) (0 {yc!r} {-zs!r})
+          ({L} {yc!r} {zs!r}) (0 {yc!r} {zs!r}));
+blocks (hex (0 1 2 3 0 1 4 5) ({nx} {nr} 1) simpleGrading (1 1 1));
+edges (arc 3 5 (0 {R} 0) arc 2 4 ({L} {R} 0));
+boundary
+(
+    inlet  {{ type cyclic; neighbourPatch outlet; faces ((0 0 5 3)); }}
+    outlet {{ type cyclic; neighbourPatch inlet;  faces ((1 2 4 1)); }}
+    walls  {{ type wall; faces ((3 5 4 2)); }}
+    front  {{ type wedge; faces ((0 1 4 5)); }}
+    back   {{ type wedge; faces ((0 3 2 1)); }}
+    axis   {{ type empty; faces ((0 1 1 0)); }}
+);
+""")
+    _write(case, "constant/transportProperties", "dictionary",
+           f"transportModel Newtonian;\nnu {nu};\n")
+    _write(case, "system/fvOptions", "dictionary", f"""momentumSource
+{{
+    type meanVelocityForce; selectionMode all; fields (U); Ubar ({Ubar} 0 0);
+}}
+""")
+    _write(case, "0/U", "volVectorField", f"""dimensions [0 1 -1 0 0 0 0];
+internalField uniform ({Ubar} 0 0);
+boundaryField
+{{
+    #includeEtc "caseDicts/setConstraintTypes"
+    walls {{ type rotatingWallVelocity; origin (0 0 0); axis (1 0 0); omega {omega};
+             value uniform (0 0 0); }}
+}}
+""")
+    _write(case, "0/p", "volScalarField", """dimensions [0 2 -2 0 0 0 0];
+internalField uniform 0;
+boundaryField
+{
+    #includeEtc "caseDicts/setConstraintTypes"
+    walls { type zeroGradient; }
 }
 """)
     return solve(case, end)

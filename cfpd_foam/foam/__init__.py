@@ -44,7 +44,7 @@ AXES = "xyz"
 log = logging.getLogger(__name__)
 
 # bump when the vertex-value scheme changes, so cached fields are rebuilt
-FIELDS_VERSION = 6
+FIELDS_VERSION = 7
 
 
 @dataclass
@@ -85,6 +85,13 @@ class LoadedCase:
         ax = self.plane_axis
         if ax < 0:
             if "wedge" in self.mesh.patch_types:
+                from ..cyclic import wedge_pair
+
+                sizes = np.bincount(self.mesh.bface_patch,
+                                    minlength=len(self.mesh.patch_types))
+                if wedge_pair(self.mesh.patch_types, sizes) is not None:
+                    return ("axisymmetric (wedge patches: a particle crossing one is "
+                            "rotated about the axis onto the other)")
                 return "axisymmetric (wedge patches: mirrored, particles move in 3-D)"
             return "3-D"
         inplane = "-".join(a for i, a in enumerate(AXES) if i != ax)
@@ -97,9 +104,9 @@ class LoadedCase:
         Raises:
             FoamCaseError naming the boundary file and the patch when a pair is unusable.
         """
-        from ..cyclic import CYCLIC_TYPES, CyclicError, cyclic_table, identity_table, read_entries
+        from ..cyclic import CyclicError, coupled_mask, cyclic_table, identity_table, read_entries
 
-        if not any(t in CYCLIC_TYPES for t in self.mesh.patch_types):
+        if not coupled_mask(self.mesh.patch_types).any():
             return identity_table(self.mesh)
         entries, where = read_entries(self.path)
         try:
@@ -218,14 +225,18 @@ def _coupled_values(fc: FoamCase, cells: np.ndarray, k: int) -> dict[str, np.nda
 
 
 def _cyclic_average(fc: FoamCase, mesh: TetMesh, U: np.ndarray, G: np.ndarray) -> None:
-    """``cyclic.average_across_pairs`` when the mesh has cyclic patches (in place)."""
-    from ..cyclic import CYCLIC_TYPES, CyclicError, average_across_pairs, cyclic_table, read_entries
+    """``cyclic.turn_wedge_vertices`` and ``cyclic.average_across_pairs`` when the mesh has
+    cyclic or wedge pairs (in place)."""
+    from ..cyclic import (CyclicError, average_across_pairs, coupled_mask, cyclic_table,
+                          read_entries, turn_wedge_vertices)
 
-    if not any(t in CYCLIC_TYPES for t in mesh.patch_types):
+    if not coupled_mask(mesh.patch_types).any():
         return
     entries, where = read_entries(fc.path)
     try:
-        average_across_pairs(mesh, cyclic_table(mesh, entries, where), U, G)
+        table = cyclic_table(mesh, entries, where)
+        turn_wedge_vertices(mesh, table, U, G)
+        average_across_pairs(mesh, table, U, G)
     except CyclicError as exc:
         raise FoamCaseError(str(exc)) from None
 
