@@ -157,7 +157,9 @@ def cyclic_crossing(geo, neighbours, cyc, bf, p, rx, ry, rz, x1, y1, z1, tc, nx,
     The crossing point and the end point are mapped by the patch's transform x' = R x + t,
     the crossing point's image nudged into the fluid (along R(-n), the partner's inward
     normal) and located by a walk from the triangle's hint (a tet next to the partner),
-    or, if that walk fails, among the tets along the partner.  Velocity and spin are
+    or, if that walk fails, among the tets along the partner; an image still just outside
+    (the pair's planes match only to the precision of the written points) is pulled
+    toward the hint point by at most 1e-3 of the way.  Velocity and spin are
     turned by R, the orientation quaternion pre-multiplied by R's.
 
     Returns (status, tet, start (3), end (3), v (3), w (3), q (4)): CYCLIC_MOVED with the
@@ -195,8 +197,27 @@ def cyclic_crossing(geo, neighbours, cyc, bf, p, rx, ry, rz, x1, y1, z1, tc, nx,
                 best = mn
                 c = tets[k]
         if c < 0 or best < -BARY_TOL:
-            return (CYCLIC_LOST, -1, rx, ry, rz, x1, y1, z1, vx, vy, vz, wx, wy, wz,
-                    q0, q1, q2, q3)
+            # the image lies just outside the partner: its faces' points are written with
+            # a finite precision, so the two planes of a pair (a wedge's) match only to
+            # ~1e-10 of their size or worse.  Pull it toward the hint point (inside the
+            # tet next to the partner) by a growing fraction of the way, at most 1e-3.
+            c = -1
+            f = 1e-9
+            while f < 2e-3:
+                qx = px + f * (hint_xyz[bf, 0] - px)
+                qy = py + f * (hint_xyz[bf, 1] - py)
+                qz = pz + f * (hint_xyz[bf, 2] - pz)
+                st, c2, _bf, _t, _n = walk(geo, neighbours, h, hint_xyz[bf, 0],
+                                           hint_xyz[bf, 1], hint_xyz[bf, 2], qx, qy, qz,
+                                           MAX_WALK)
+                if st == WALK_INSIDE:
+                    c = c2
+                    px, py, pz = qx, qy, qz
+                    break
+                f *= 100.0
+            if c < 0:
+                return (CYCLIC_LOST, -1, rx, ry, rz, x1, y1, z1, vx, vy, vz, wx, wy, wz,
+                        q0, q1, q2, q3)
     ux = X[0] * vx + X[1] * vy + X[2] * vz
     uy = X[3] * vx + X[4] * vy + X[5] * vz
     uz = X[6] * vx + X[7] * vy + X[8] * vz
