@@ -5,8 +5,8 @@ README's table (``python tests/pipe_figures.py CASE...``).
 
 - Poiseuille error of the vertex field: ``test_flow.poiseuille_errors`` (the metric of
   the tet pipe's own test).
-- Gravitational settling: N heavy particles (d = 14 um, rho_p = 2500: v_s = 1.6e-4 m/s,
-  tau_p = 2.7e-5 s) injected at x0 = 2 mm, flux-weighted over the section for the
+- Gravitational settling: N heavy particles (d = 8 um, rho_p = 2500: v_s = 5.2e-5 m/s,
+  tau_p = 8.9e-6 s; 44 % of them settle) injected at x0 = 2 mm, flux-weighted over the section for the
   Poiseuille profile, gravity -z.  Without inertia or diffusion a particle at (y, z0)
   falls straight down while moving along x at u(r), so it reaches the wall within the
   remaining length L' = L - x0 iff  q(y, z0) = int_{z_w}^{z0} u(y, z) dz <= v_s L',
@@ -80,12 +80,12 @@ def settling_figures(case: Path, n: int = 4000, seed: int = 11) -> dict:
     fraction of particles whose fate differs from the prediction."""
     from cfpd_foam.particles import ACTIVE, DEPOSITED
 
-    d, rho_p = 14e-6, 2500.0
+    d, rho_p = 8e-6, 2500.0
     vs = 2 * (rho_p - 1000.0) * 9.81 * (d / 2) ** 2 / (9 * MU)
     pts = flux_weighted_section(n, seed)
     pts = pts[np.hypot(pts[:, 1], pts[:, 2]) < 0.97 * R]   # clear of the faceted wall
     p, o, s = _run(case, "settle", pts, {
-        "model": "inertial", "deltaT": "0.01", "endTime": "25", "writeInterval": "5",
+        "model": "inertial", "deltaT": "0.02", "endTime": "60", "writeInterval": "10",
         "particle.diameter": str(d), "particle.density": str(rho_p),
         "gravity": "(0 0 -9.81)"})
     pred = settles(pts, vs, d / 2)
