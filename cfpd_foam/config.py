@@ -351,7 +351,8 @@ SCHEMA: tuple[Entry, ...] = (
        "back into the domain); default by patch type: wall -> deposit, symmetry/"
        "symmetryPlane -> rebound, others -> escape where the flow leaves the domain "
        "(or none crosses), reflect where it enters (an inlet); cyclic, cyclicAMI and an "
-       "axisymmetric case's two wedge patches: always onto the partner patch (no entry)", word(tuple(PATCH_ACTIONS))),
+       "axisymmetric case's two wedge patches: always onto the partner patch (no entry)",
+       word(tuple(PATCH_ACTIONS))),
     _e("patches.<patch>.e", "1", "", "normal restitution coefficient, in [0, 1] (rebound)",
        number(0.0, False, 1.0)),
     _e("patches.<patch>.et", "1", "", "tangential restitution coefficient, in [-1, 1] "

@@ -6,11 +6,11 @@ README's table (``python tests/pipe_figures.py CASE...``).
 - Poiseuille error of the vertex field: ``test_flow.poiseuille_errors`` (the metric of
   the tet pipe's own test).
 - Gravitational settling: N heavy particles (d = 8 um, rho_p = 2500: v_s = 5.2e-5 m/s,
-  tau_p = 8.9e-6 s; 44 % of them settle) injected at x0 = 2 mm, flux-weighted over the section for the
-  Poiseuille profile, gravity -z.  Without inertia or diffusion a particle at (y, z0)
-  falls straight down while moving along x at u(r), so it reaches the wall within the
-  remaining length L' = L - x0 iff  q(y, z0) = int_{z_w}^{z0} u(y, z) dz <= v_s L',
-  z_w = -sqrt((R - a)^2 - y^2) (its surface touches the wall);
+  tau_p = 8.9e-6 s; 44 % of them settle) injected at x0 = 2 mm, flux-weighted over the
+  section for the Poiseuille profile, gravity -z.  Without inertia or diffusion a
+  particle at (y, z0) falls straight down while moving along x at u(r), so it reaches
+  the wall within the remaining length L' = L - x0 iff
+  q(y, z0) = int_{z_w}^{z0} u(y, z) dz <= v_s L',  z_w = -sqrt((R - a)^2 - y^2) (its surface touches the wall);
   q = 2U [(1 - y^2/R^2)(z0 - z_w) - (z0^3 - z_w^3) / (3 R^2)].  Each particle's fate is
   predicted from its own injection point, so the comparison has no sampling noise.
 - Diffusional deposition: N Brownian particles (d = 2.7 nm in water at 293.15 K,

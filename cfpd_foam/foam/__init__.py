@@ -227,8 +227,14 @@ def _coupled_values(fc: FoamCase, cells: np.ndarray, k: int) -> dict[str, np.nda
 def _cyclic_average(fc: FoamCase, mesh: TetMesh, U: np.ndarray, G: np.ndarray) -> None:
     """``cyclic.turn_wedge_vertices`` and ``cyclic.average_across_pairs`` when the mesh has
     cyclic or wedge pairs (in place)."""
-    from ..cyclic import (CyclicError, average_across_pairs, coupled_mask, cyclic_table,
-                          read_entries, turn_wedge_vertices)
+    from ..cyclic import (
+        CyclicError,
+        average_across_pairs,
+        coupled_mask,
+        cyclic_table,
+        read_entries,
+        turn_wedge_vertices,
+    )
 
     if not coupled_mask(mesh.patch_types).any():
         return
