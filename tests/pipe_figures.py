@@ -10,7 +10,8 @@ README's table (``python tests/pipe_figures.py CASE...``).
   section for the Poiseuille profile, gravity -z.  Without inertia or diffusion a
   particle at (y, z0) falls straight down while moving along x at u(r), so it reaches
   the wall within the remaining length L' = L - x0 iff
-  q(y, z0) = int_{z_w}^{z0} u(y, z) dz <= v_s L',  z_w = -sqrt((R - a)^2 - y^2) (its surface touches the wall);
+  q(y, z0) = int_{z_w}^{z0} u(y, z) dz <= v_s L',
+  z_w = -sqrt((R - a)^2 - y^2) (its surface touches the wall);
   q = 2U [(1 - y^2/R^2)(z0 - z_w) - (z0^3 - z_w^3) / (3 R^2)].  Each particle's fate is
   predicted from its own injection point, so the comparison has no sampling noise.
 - Diffusional deposition: N Brownian particles (d = 2.7 nm in water at 293.15 K,
