@@ -17,8 +17,9 @@ README's table (``python tests/pipe_figures.py CASE...``).
 - Diffusional deposition: N Brownian particles (d = 2.7 nm in water at 293.15 K,
   D = 1.59e-10 m^2/s) injected the same way; the fraction deposited within L' against
   Gormley & Kennedy (1949) for a fully developed laminar tube flow with flux-weighted
-  inlet concentration, mu = pi D L' / Q = 0.0051 < 0.02:
-  1 - P = 2.56 mu^(2/3) - 1.2 mu - 0.177 mu^(4/3) (Hinds, Aerosol Technology, Eq. 7.31).
+  inlet concentration, their small-mu series for mu = pi D L' / Q = 0.0051 < 0.02:
+  1 - P = 2.56 mu^(2/3) - 1.2 mu - 0.177 mu^(4/3) = 6.95 % (Hinds, Aerosol Technology,
+  writes it with mu' = D L' / Q as 5.50 mu'^(2/3) - 3.77 mu' = 6.98 %).
 """
 
 from __future__ import annotations
