@@ -18,7 +18,7 @@ wedge planes again and again (a 5-degree wedge is crossed every 1.7 ms at Omega 
   the exact radius.  Re(s1) ~ Omega^2 tau = 3.1 /s here (d = 20 um, tau = 1.23 ms,
   Omega tau = 0.062): the particles spiral out from 0.15-0.3 R to 0.3-0.65 R in 0.25 s.
   A mirror at the wedge planes in place of the rotation turns the swirl of the particle
-  back at every crossing and gets this drift wrong.
+  back at every crossing, and makes the planes walls to a finite sphere.
 """
 
 from __future__ import annotations
@@ -131,8 +131,9 @@ def test_a_wedge_pair_that_does_not_match_is_refused(wedge_loaded):
 @pytest.mark.slow
 def test_tracers_keep_their_radius_in_the_swirl(wedge, wedge_loaded):
     """40 tracers at 0.15-0.85 R for 0.5 s (4 turns, ~290 crossings of the wedge planes
-    each): all active, 0 rejected steps, r unchanged to 0.3 % of R (measured below),
-    u_phi / r of the final velocity Omega within 1.5 %."""
+    each): all active, 0 rejected steps, r unchanged to 0.3 % of R (measured 0.14 %: the
+    solver's field; tracers alone do not tell a rotation from a mirror, which also keeps
+    r), and still inside the wedge."""
     r0 = np.linspace(0.15, 0.85, 40) * R
     _inject(wedge, r0, seed=1)
     run, s = run_case(wedge, _quiet(model="tracer", endTime="0.5", deltaT="2e-4",
@@ -163,8 +164,10 @@ def test_centrifugal_settling_against_the_exact_spiral(wedge, wedge_loaded):
     ~140 crossings each): r(t) the exact spiral (module docstring) within 3 % (measured
     below; the field's u_phi is 0.7 % slow near the axis, which slows the drift by
     twice that, and the explicit flow sampling adds ~(Omega dt)^2 / (2 tau Omega^2) ~ 0.1 %),
-    none lost, 0 rejected steps.  With mirrors in place of the rotation the particles
-    end ~20 % short of the spiral (see the README's wedge paragraph)."""
+    none lost, 0 rejected steps.  Measured: 0.17-0.32 % above the spiral.  With mirrors in
+    place of the rotation (the wedge pairing removed) this test fails: 19 of the 20 end on
+    the wall within the 0.25 s (the wedge planes are then walls to a finite sphere, and
+    near the axis the 5-degree wedge is narrower than its diameter)."""
     d, rho_p = 20e-6, 1000.0
     tau = rho_p * d**2 / (18 * RHO * NU)
     r0 = np.linspace(0.15, 0.3, 20) * R
