@@ -1,0 +1,83 @@
+"""Aggregates in an unbounded linear flow U(x) = U_0 + G x (no mesh): the engine's step
+(``dynamics.rigid_step``) driven in one compiled loop, for validation and benchmarks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .dynamics import draw_xi, gravity_load, rigid_step
+from .mobility import BodyMobility
+
+
+@dataclass
+class FreeState:
+    """A aggregates: centres x (A, 3) [m], orientations q (A, 4), random streams rng (A,)
+    uint64, active (A,) bool."""
+
+    x: np.ndarray
+    q: np.ndarray
+    rng: np.ndarray
+    active: np.ndarray
+
+
+@nb.njit(cache=True)
+def _advance(x, q, rng, active, mob, sqm, shear, fax, u0, grad, weight, moment, g,
+             amp, dt, n_steps, every, out_x, out_q):
+    na = x.shape[0]
+    om = np.empty((na, 3))
+    gr = np.empty((na, 3, 3))
+    u = np.empty((na, 3))
+    lap = np.zeros((na, 3))
+    f = np.zeros((na, 3))
+    t = np.zeros((na, 3))
+    xi = np.zeros((na, 6))
+    disp = np.empty((na, 3))
+    th = np.empty((na, 3))
+    w0 = 0.5 * (grad[2, 1] - grad[1, 2])
+    w1 = 0.5 * (grad[0, 2] - grad[2, 0])
+    w2 = 0.5 * (grad[1, 0] - grad[0, 1])
+    for k in range(na):
+        om[k, 0], om[k, 1], om[k, 2] = w0, w1, w2
+        gr[k] = grad
+    rec = 0
+    for step in range(n_steps):
+        for k in range(na):
+            for i in range(3):
+                u[k, i] = u0[i] + grad[i, 0] * x[k, 0] + grad[i, 1] * x[k, 1] + grad[i, 2] * x[k, 2]
+        gravity_load(q, weight, moment, g, f, t)
+        if amp > 0.0:
+            draw_xi(rng, active, xi)
+        rigid_step(active, q, mob, sqm, shear, fax, u, om, gr, lap, f, t, xi, amp, dt,
+                   disp, th)
+        for k in range(na):
+            for i in range(3):
+                x[k, i] += disp[k, i]
+        if every > 0 and (step + 1) % every == 0:
+            out_x[rec] = x
+            out_q[rec] = q
+            rec += 1
+
+
+def advance_free(state: FreeState, body: BodyMobility, *, dt: float, n_steps: int,
+                 kT: float = 0.0, u0=(0.0, 0.0, 0.0), grad=None, weight=None, moment=None,
+                 g=(0.0, 0.0, 0.0), every: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Advance ``state`` in place by n_steps of dt [s] in the flow U_0 + G x (u0 (3,)
+    [m/s], grad (3, 3) [1/s]) with thermal energy kT [J], buoyant masses weight (A,)
+    [kg] and moments (A, 3) [kg m] under gravity g (3,) [m/s^2].  Returns the centres
+    (R, A, 3) and orientations (R, A, 4) after every ``every`` steps (R = n_steps //
+    every; empty if every = 0)."""
+    na = state.x.shape[0]
+    grad = np.zeros((3, 3)) if grad is None else np.asarray(grad, np.float64)
+    weight = np.zeros(na) if weight is None else np.asarray(weight, np.float64)
+    moment = np.zeros((na, 3)) if moment is None else np.asarray(moment, np.float64)
+    nrec = n_steps // every if every > 0 else 0
+    out_x = np.empty((nrec, na, 3))
+    out_q = np.empty((nrec, na, 4))
+    _advance(state.x, state.q, state.rng, state.active, body.mob, body.sqrt_mob,
+             body.shear, body.faxen, np.asarray(u0, np.float64), grad, weight, moment,
+             np.asarray(g, np.float64), float(np.sqrt(2.0 * kT * dt)), float(dt),
+             int(n_steps), int(every), out_x, out_q)
+    return out_x, out_q
