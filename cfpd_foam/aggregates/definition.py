@@ -83,8 +83,13 @@ def check(agg: AggregateSet, where: str = "aggregates",
         k = int(np.flatnonzero(agg.sizes < 1)[0])
         raise ConfigError(f"{where}: aggregate {lab[k]} has no members. Give each "
                           "aggregate at least one sphere.")
+    seen_shapes: set[bytes] = set()
     for k in range(agg.n_aggregates):
         c, r = agg.members(k)
+        key = (c - c[0]).tobytes() + r.tobytes()
+        if key in seen_shapes:          # the same shape as one already checked
+            continue
+        seen_shapes.add(key)
         if not (np.all(np.isfinite(c)) and np.all(np.isfinite(r))):
             raise ConfigError(f"{where}: aggregate {lab[k]}: a centre or radius is not a "
                               "finite number. Expected x, y, z, radius in metres.")

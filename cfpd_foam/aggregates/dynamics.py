@@ -82,6 +82,7 @@ def rigid_step(active, q, mob, sqm, shear, fax, u0, om0, grad, lapu, force, torq
     vb = np.empty(6)
     nb_ = np.empty(6)
     xb = np.empty(6)
+    lf = np.empty(6)
     for k in range(na):
         if not active[k]:
             for j in range(3):
@@ -120,27 +121,34 @@ def rigid_step(active, q, mob, sqm, shear, fax, u0, om0, grad, lapu, force, torq
         for i in range(6):
             s = 0.0
             w = 0.0
+            fx = 0.0
             for j in range(6):
                 s += mob[k, i, j] * fb[j]
                 w += sqm[k, i, j] * xb[j]
             for p in range(3):
                 for m in range(3):
                     s += shear[k, i, p, m] * eb[p, m]
-                s += fax[k, i, p] * lb[p]
+                fx += fax[k, i, p] * lb[p]
             vb[i] = s
             nb_[i] = w
+            lf[i] = fx
         for i in range(3):
             v = 0.0
             w = 0.0
             n1 = 0.0
             n2 = 0.0
+            l1 = 0.0
+            l2 = 0.0
             for p in range(3):
                 v += r[i, p] * vb[p]
                 w += r[i, p] * vb[3 + p]
                 n1 += r[i, p] * nb_[p]
                 n2 += r[i, p] * nb_[3 + p]
-            disp[k, i] = (u0[k, i] + v) * dt + amp * n1
-            theta[k, i] = (om0[k, i] + w) * dt + amp * n2
+                l1 += r[i, p] * lf[p]
+                l2 += r[i, p] * lf[3 + p]
+            # the order of the single-sphere step: (U + Faxen) + M F, then + noise
+            disp[k, i] = ((u0[k, i] + l1) + v) * dt + amp * n1
+            theta[k, i] = ((om0[k, i] + l2) + w) * dt + amp * n2
         q[k, 0], q[k, 1], q[k, 2], q[k, 3] = rotate_quat(
             q[k, 0], q[k, 1], q[k, 2], q[k, 3], theta[k, 0], theta[k, 1], theta[k, 2])
 

@@ -158,13 +158,21 @@ def body_mobility(agg: AggregateSet, mu: float) -> BodyMobility:
     fax = np.empty((na, 6, 3))
     offs = np.empty_like(agg.centres)
     shift = np.empty((na, 3))
+    done: dict[bytes, int] = {}
     for k in range(na):
         c, r = agg.members(k)
-        d = centre_of_mobility(c, r, mu)
-        b = c - d
-        mob[k], shear[k], fax[k] = aggregate_mobility(b, r, mu)
-        sq[k] = (np.sqrt(mob[k]) if c.shape[0] == 1 else np.linalg.cholesky(mob[k]))
-        offs[agg.ptr[k]:agg.ptr[k + 1]] = b
+        # aggregates of the same shape (same members relative to the first) share it
+        key = (c - c[0]).tobytes() + r.tobytes()
+        j = done.get(key)
+        if j is not None:
+            mob[k], sq[k], shear[k], fax[k] = mob[j], sq[j], shear[j], fax[j]
+            d = c[0] + (shift[j] - agg.members(j)[0][0])
+        else:
+            d = centre_of_mobility(c, r, mu)
+            mob[k], shear[k], fax[k] = aggregate_mobility(c - d, r, mu)
+            sq[k] = (np.sqrt(mob[k]) if c.shape[0] == 1 else np.linalg.cholesky(mob[k]))
+            done[key] = k
+        offs[agg.ptr[k]:agg.ptr[k + 1]] = c - d
         shift[k] = d
     return BodyMobility(mob, sq, shear, fax, offs, shift)
 
