@@ -1,0 +1,291 @@
+"""A run of rigid aggregates through a solved case: settings, injection, steps, outputs.
+
+Settings: the case's ``constant/trackProperties`` (the tracker's own entries, read by
+``config.load_config``: ``deltaT``, ``endTime``, ``writeInterval``, ``seed``, ``model``
+(inertial: deterministic overdamped; brownian: with Brownian motion), ``temperature``,
+``gravity``, ``fluid``, ``patches``, ``injection`` (type patch, box or file: the
+centres), ``nParticles`` (the number of aggregates), ``particle.density`` (of the
+members, a number)) and the shapes in ``constant/aggregateProperties``::
+
+    type      fractal;     // dimer | chain | fractal | file
+    radius    5e-7;        // member radius [m] (dimer: first sphere)
+    radius2   5e-7;        // dimer: second sphere (default: radius)
+    members   10;          // chain, fractal: members per aggregate
+    fractalDimension 1.8;  // fractal: D_f
+    prefactor 1.3;         // fractal: k_f
+    file      "aggregates.csv";  // type file: members (aggregate, x, y, z, radius), relative
+                                 // to the case; its aggregates are used in turn
+
+Each aggregate gets a uniformly random orientation (seeded) and is injected with its
+centre of mobility at a position of the tracker's injection (patch, box or file) that is
+at least its bounding radius (max |b_i| + a_i) from the walls.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import TrackConfig, load_config
+from ..inject import inject_box, inject_patch, inject_positions, read_positions
+from ..mesh import centroid_tree
+from ..particles import ACTIVE, DEPOSIT, DEPOSITED, ESCAPED, FATE_NAMES, INVALID
+from ..patches import contact_mask, patch_fluxes, patch_interactions
+from ..rng import seed_streams
+from ..settings_types import ConfigError, read_dictionary
+from .definition import AggregateSet, read_aggregates_csv
+from .dynamics import random_quaternions
+from .engine import AggregateRun, AggregateState, check_initial_contacts, members_lab, step
+from .generate import GENERATORS, generate
+from .loads import buoyant_loads
+from .mobility import body_mobility
+from .output import Frames, write_outputs, write_summary
+
+AGGREGATE_PROPERTIES = "constant/aggregateProperties"
+K_BOLTZMANN = 1.380649e-23
+_KEYS = {"type", "radius", "radius2", "members", "fractalDimension", "prefactor", "file"}
+
+
+@dataclass(frozen=True)
+class ShapeSettings:
+    """The ``aggregateProperties`` entries (module docstring); lengths in metres."""
+
+    type: str = "dimer"
+    radius: float = 5e-7
+    radius2: float | None = None
+    members: int = 2
+    fractal_dimension: float = 1.8
+    prefactor: float = 1.3
+    file: str = "aggregates.csv"
+
+
+def _num(where: str, key: str, v: Any, lo: float, hi: float = math.inf,
+         integer: bool = False) -> float:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi
+    if ok and integer:
+        ok = float(v) == int(v)
+    if not ok:
+        kind = "an integer" if integer else "a number"
+        rng = f">= {lo:g}" if hi == math.inf else f"in [{lo:g}, {hi:g}]"
+        raise ConfigError(f"{where}: entry '{key}': expected {kind} {rng}, got {v!r}. "
+                          f"Write e.g. '{key} {int(lo) if integer else lo};'.")
+    return int(v) if integer else float(v)
+
+
+def read_shape_settings(case: Path, overrides: dict[str, Any] | None = None
+                        ) -> ShapeSettings:
+    """``constant/aggregateProperties`` of the case (missing: the defaults, a dimer of
+    0.5 um spheres), with ``overrides`` (entry -> value) on top."""
+    path = Path(case) / AGGREGATE_PROPERTIES
+    raw = dict(read_dictionary(path)) if path.is_file() else {}
+    raw.update(overrides or {})
+    where = str(path)
+    unknown = sorted(set(raw) - _KEYS)
+    if unknown:
+        raise ConfigError(f"{where}: unknown entry '{unknown[0]}'. Valid entries: "
+                          f"{', '.join(sorted(_KEYS))}.")
+    kind = str(raw.get("type", "dimer"))
+    if kind not in (*GENERATORS, "file"):
+        raise ConfigError(f"{where}: entry 'type': expected one of {', '.join(GENERATORS)}, "
+                          f"file; got {kind!r}.")
+    s = ShapeSettings(
+        type=kind,
+        radius=_num(where, "radius", raw.get("radius", 5e-7), 1e-300),
+        radius2=(None if raw.get("radius2") is None
+                 else _num(where, "radius2", raw["radius2"], 1e-300)),
+        members=_num(where, "members", raw.get("members", 2), 1, 10**6, integer=True),
+        fractal_dimension=_num(where, "fractalDimension", raw.get("fractalDimension", 1.8),
+                               1.0, 3.0),
+        prefactor=_num(where, "prefactor", raw.get("prefactor", 1.3), 1e-6),
+        file=str(raw.get("file", "aggregates.csv")),
+    )
+    if s.type == "dimer" and "members" in raw and int(raw["members"]) != 2:
+        raise ConfigError(f"{where}: entry 'members': a dimer has 2 members, got "
+                          f"{raw['members']!r}. Use type chain for more.")
+    return s
+
+
+def build_aggregates(case: Path, shape: ShapeSettings, count: int, seed: int) -> AggregateSet:
+    """``count`` aggregates as the settings say (file: its aggregates in turn)."""
+    where = str(Path(case) / AGGREGATE_PROPERTIES)
+    if shape.type == "file":
+        base = read_aggregates_csv(Path(case) / shape.file)
+        members = [base.members(k % base.n_aggregates) for k in range(count)]
+        from .definition import from_list
+        return from_list(members, str(Path(case) / shape.file))
+    return generate(shape.type, count, radius=shape.radius, radius2=shape.radius2,
+                    members=2 if shape.type == "dimer" else shape.members,
+                    df=shape.fractal_dimension, kf=shape.prefactor, seed=seed, where=where)
+
+
+@dataclass
+class AggregateJob:
+    """A prepared run: settings, the case, the aggregates' state and step data."""
+
+    cfg: TrackConfig
+    case: Any
+    aggregates: AggregateSet
+    state: AggregateState
+    run: AggregateRun
+    injection: dict[str, int]
+
+
+def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
+            shape_overrides: dict[str, Any] | None = None, case: Any = None) -> AggregateJob:
+    """Read the settings and the case, build and inject the aggregates."""
+    from ..foam import load_case
+
+    case_dir = Path(case_dir)
+    cfg = load_config(case_dir, overrides)
+    if cfg.model == "tracer":
+        raise ConfigError(f"{cfg.source}: entry 'model': aggregates need model inertial "
+                          "(deterministic, overdamped) or brownian, got tracer.")
+    if getattr(cfg.particle.density, "distribution", "fixed") != "fixed":
+        raise ConfigError(f"{cfg.source}: entry 'particle.density': aggregates take one "
+                          "member density (a number), not a distribution.")
+    shape = read_shape_settings(case_dir, shape_overrides)
+    case = case if case is not None else load_case(case_dir, time=cfg.time)
+    mesh = case.mesh
+    flow = case.flow(cfg.fluid.rho, cfg.fluid.mu)
+    action, _en, _et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
+                                          patch_fluxes(mesh, case.U_vert))
+    n = cfg.n_particles
+    agg = build_aggregates(case_dir, shape, n, cfg.seed)
+    body = body_mobility(agg, cfg.fluid.mu)
+    reach_b = np.array([float(np.max(np.linalg.norm(body.offsets[agg.ptr[k]:agg.ptr[k + 1]],
+                                                     axis=1) + agg.members(k)[1]))
+                        for k in range(agg.n_aggregates)])
+    a_max = float(agg.radii.max())
+    # wall lists: deposit walls within reach of a member; injection: bounding radius
+    h_mean = float(np.cbrt(mesh.volume.mean()))
+    dep_mask = action == DEPOSIT
+    wall_ptr, wall_idx = case.wall_lists(dep_mask, a_max + 0.25 * h_mean)
+    b_max = float(reach_b.max())
+    inj_ptr, inj_idx = case.wall_lists(contact_mask(action), b_max)
+    rng = np.random.default_rng(cfg.seed)
+    tree = centroid_tree(mesh)
+
+    def a_of(k: int) -> np.ndarray:
+        return np.full(k, b_max)
+
+    kw = dict(wall_ptr=inj_ptr, wall_idx=inj_idx, tree=tree)
+    inj = cfg.injection
+    if inj.type == "patch":
+        res = inject_patch(mesh, case.U_vert, inj.patch, n, a_of, rng, **kw)
+    elif inj.type == "box":
+        res = inject_box(mesh, inj.min, inj.max, n, a_of, rng, **kw)
+    else:
+        pts = read_positions(inj.path)
+        res = inject_positions(mesh, pts, a_of(len(pts)), **kw)
+    keep = np.asarray(res.index, np.int64)
+    keep = keep[keep < agg.n_aggregates]
+    if keep.size < agg.n_aggregates:
+        from .definition import from_list
+        agg = from_list([agg.members(int(k)) for k in keep], "aggregates")
+        body = body_mobility(agg, cfg.fluid.mu)
+    na = agg.n_aggregates
+    q = random_quaternions(rng, na)
+    ids = keep.astype(np.int64)
+    st = AggregateState(
+        x=np.ascontiguousarray(res.r[: na], np.float64), q=q,
+        cell=np.ascontiguousarray(res.cell[: na], np.int64),
+        rng=seed_streams(cfg.seed, ids), fate=np.zeros(na, np.int8),
+        patch=np.full(na, -1, np.int32), t_fate=np.full(na, np.nan), id=ids)
+    rho_p = float(cfg.particle.density.value)
+    weight, moment = buoyant_loads(agg.ptr, body.offsets, agg.radii, rho_p, cfg.fluid.rho)
+    kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
+    run = AggregateRun(mesh, flow, body, agg.ptr, agg.radii, action.astype(np.int8),
+                       wall_ptr, wall_idx, weight, moment, np.asarray(cfg.gravity, float), kT,
+                       cfg.delta_t)
+    check_initial_contacts(run, st, inj.time)
+    report = {"requested": int(res.requested), "injected": int(na),
+              "redrawn_outside": int(getattr(res, "redrawn_outside", 0)),
+              "redrawn_near_wall": int(getattr(res, "redrawn_near_wall", 0)),
+              "rejected_outside": int(getattr(res, "rejected_outside", 0)),
+              "rejected_near_wall": int(getattr(res, "rejected_near_wall", 0))}
+    return AggregateJob(cfg, case, agg, st, run, report)
+
+
+def fate_summary(st: AggregateState, patch_names: list[str]) -> dict[str, Any]:
+    """Counts per fate and per patch; injected = active + deposited + escaped + invalid
+    (checked)."""
+    counts = {FATE_NAMES[f]: int(np.count_nonzero(st.fate == f))
+              for f in (ACTIVE, DEPOSITED, ESCAPED, INVALID)}
+    total = sum(counts.values())
+    if total != st.n:
+        raise RuntimeError(f"fate counts {counts} do not add up to the {st.n} aggregates")
+    per = {}
+    for f, name in ((DEPOSITED, "deposited"), (ESCAPED, "escaped")):
+        sel = st.fate == f
+        per[name] = {patch_names[p]: int(np.count_nonzero(st.patch[sel] == p))
+                     for p in np.unique(st.patch[sel])}
+    return {"injected": st.n, **counts, "per_patch": per}
+
+
+def run_job(job: AggregateJob, folder: Path) -> dict[str, Any]:
+    """Step the job from injection.time to endTime, record every writeInterval, write the
+    outputs and summary.json into folder; returns the summary."""
+    cfg = job.cfg
+    st, run = job.state, job.run
+    t0 = cfg.injection.time
+    n_steps = int(round((cfg.end_time - t0) / cfg.delta_t))
+    every = max(1, int(round(cfg.write_interval / cfg.delta_t)))
+    frames = Frames()
+    frames.add(0, t0, st.x, st.q, members_lab(run, st))
+    wall = _time.perf_counter()
+    k = 0
+    for k in range(1, n_steps + 1):
+        step(run, st, t0 + (k - 1) * cfg.delta_t)
+        if k % every == 0 or k == n_steps:
+            frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members_lab(run, st))
+        if not np.any(st.fate == ACTIVE):
+            if frames.steps[-1] != k:
+                frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members_lab(run, st))
+            break
+    wall = _time.perf_counter() - wall
+    names = list(job.case.mesh.patch_names)
+    summary = {
+        "aggregates": fate_summary(st, names),
+        "members": {"total": int(job.aggregates.radii.size),
+                    "per_aggregate": {"min": int(job.aggregates.sizes.min()),
+                                      "max": int(job.aggregates.sizes.max())}},
+        "injection": job.injection,
+        "steps": int(k), "time": float(t0 + k * cfg.delta_t),
+        "engine": {"rejected_steps": run.counters.rejected_steps,
+                   "mirrored": run.counters.mirrored,
+                   "member_beyond_wall": run.counters.member_beyond_wall},
+        "timing": {"steps_s": wall,
+                   "aggregate_steps_per_s": float(st.n * max(k, 1) / max(wall, 1e-9))},
+        "settings": {"deltaT": cfg.delta_t, "endTime": cfg.end_time, "model": cfg.model,
+                     "seed": cfg.seed, "temperature": cfg.temperature,
+                     "gravity": list(cfg.gravity), "rho_f": cfg.fluid.rho,
+                     "mu": cfg.fluid.mu, "density": float(cfg.particle.density.value)},
+    }
+    write_outputs(folder, frames, ids=st.id, fate=st.fate, patch=st.patch,
+                  t_fate=np.where(np.isfinite(st.t_fate), st.t_fate, np.nan),
+                  ptr=job.aggregates.ptr, radii=job.aggregates.radii,
+                  offsets=run.body.offsets, patch_names=names, settings=summary["settings"])
+    write_summary(folder / "summary.json", summary)
+    return summary
+
+
+def new_folder(case_dir: Path, name: str | None) -> Path:
+    """A new run folder under <case>/postProcessing/cfpd_aggregates/ (run_001, ... or
+    name; an existing one is refused)."""
+    root = Path(case_dir) / "postProcessing" / "cfpd_aggregates"
+    root.mkdir(parents=True, exist_ok=True)
+    if name is None:
+        k = 1
+        while (root / f"run_{k:03d}").exists():
+            k += 1
+        name = f"run_{k:03d}"
+    path = root / name
+    if path.exists():
+        raise ConfigError(f"{path}: exists already. Choose another --name or remove it.")
+    path.mkdir()
+    return path
