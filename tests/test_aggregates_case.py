@@ -1,0 +1,118 @@
+"""Rigid aggregates in a solved case (the channel): one-member aggregates against the
+single-sphere engine, fractal aggregates depositing on the walls, the output files."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from cfpd_foam.aggregates.__main__ import main as agg_main
+from cfpd_foam.aggregates.dynamics import rotation_matrices
+
+W = H = 1e-3       # the channel's width (y) and height (z) [m]
+
+
+@pytest.fixture
+def run_dirs(channel_case):
+    made = []
+    yield made
+    for p in made:
+        shutil.rmtree(p, ignore_errors=True)
+
+
+def _positions(tmp_path, n, seed):
+    rng = np.random.default_rng(seed)
+    p = np.column_stack([rng.uniform(1e-3, 8e-3, n), rng.uniform(1e-4, 9e-4, n),
+                         rng.uniform(3e-5, 9e-4, n)])
+    f = tmp_path / "positions.csv"
+    np.savetxt(f, p, delimiter=",")
+    return f
+
+
+@pytest.mark.slow
+def test_one_member_aggregates_match_the_sphere_engine(channel_case, tmp_path, run_dirs):
+    """30 glass spheres of 10 um settling through the channel's flow, overdamped
+    (deterministic), tracked by the single-sphere engine (``cfpd_foam track``) and as
+    one-member aggregates from the same positions: the same fate and patch for every one,
+    and the same final centres to rounding (|dx| < 1e-16 m in a 1e-2 m domain)."""
+    from cfpd_foam.track import main as track_main
+
+    pos = _positions(tmp_path, 30, 1)
+    shape = tmp_path / "one.csv"
+    shape.write_text("aggregate,x,y,z,radius\n0,0,0,0,5e-6\n")
+    name = f"agg_test_{tmp_path.name}"
+    common = ["--set", "injection.type=file", "--set", f"injection.file={pos}",
+              "--set", "integrator=overdamped", "--set", "endTime=2",
+              "--set", "writeInterval=0.5", "--set", "rotation=false"]
+    sphere_dir = channel_case / "postProcessing" / "cfpd" / name
+    agg_dir = channel_case / "postProcessing" / "cfpd_aggregates" / name
+    run_dirs += [sphere_dir, agg_dir]
+    assert track_main([str(channel_case), *common, "--name", name, "--no-report", "-q"]) == 0
+    assert agg_main([str(channel_case), *common, "--name", name, "--shape", "type=file",
+                     "--shape", f"file={shape}"]) == 0
+    with h5py.File(sphere_dir / "trajectories.h5") as f, \
+            h5py.File(agg_dir / "aggregates.h5") as g:
+        fate_s = f["particles/final/fate"][:]
+        fate_a = g["particles/aggregates/fate"][:]
+        assert np.array_equal(fate_s, fate_a)
+        assert np.array_equal(f["particles/final/patch"][:], g["particles/aggregates/patch"][:])
+        x_s = f["particles/final/position"][:]
+        x_a = g["particles/aggregates/position/value"][-1]
+    assert np.abs(x_s - x_a).max() < 1e-16
+    assert (fate_s == 1).sum() >= 3          # some did deposit on the floor
+
+
+@pytest.mark.slow
+def test_fractal_aggregates_deposit_when_a_member_touches_a_wall(channel_case, tmp_path,
+                                                                   run_dirs):
+    """Heavy fractal aggregates (12 members of 3 um, D_f 1.8) settle in the channel:
+    every aggregate ends with a fate and the counts add up; a deposited aggregate has a
+    member touching a wall (its gap to the nearest of the four planar walls <= 0, by
+    less than one step's settling), an active one none; the outputs hold unit
+    quaternions whose rotation of the body offsets gives the members written."""
+    name = f"agg_test_{tmp_path.name}"
+    out = channel_case / "postProcessing" / "cfpd_aggregates" / name
+    run_dirs.append(out)
+    rc = agg_main([str(channel_case), "--n", "40", "--end-time", "1.5", "--name", name,
+                   "--set", "particle.density=2500", "--set", "writeInterval=0.25",
+                   "--shape", "type=fractal", "--shape", "members=12",
+                   "--shape", "radius=3e-6"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())["aggregates"]
+    assert s["injected"] == 40
+    assert s["active"] + s["deposited"] + s["escaped"] + s["invalid"] == 40
+    assert s["deposited"] >= 3 and s["invalid"] == 0
+    with h5py.File(out / "aggregates.h5") as f:
+        x = f["particles/aggregates/position/value"][:]
+        q = f["particles/aggregates/orientation/value"][:]
+        mem = f["particles/members/position/value"][:]
+        radius = f["particles/members/radius"][:]
+        agg_of = f["particles/members/aggregate"][:]
+        offset = f["particles/members/offset"][:]
+        fate = f["particles/aggregates/fate"][:]
+        ids = f["particles/aggregates/id"][:]
+    assert np.abs(np.linalg.norm(q, axis=2) - 1).max() < 1e-14
+    row = np.searchsorted(ids, agg_of)
+    rot = rotation_matrices(q[-1])
+    assert np.allclose(mem[-1], x[-1][row] + np.einsum("mij,mj->mi", rot[row], offset),
+                       rtol=0, atol=1e-18)
+    m = mem[-1]
+    gap = np.min(np.stack([m[:, 1] - radius, W - m[:, 1] - radius, m[:, 2] - radius,
+                           H - m[:, 2] - radius]), axis=0)
+    gmin = np.full(ids.size, np.inf)
+    np.minimum.at(gmin, row, gap)
+    # settling speed of these aggregates < 2e-4 m/s: one step (1e-3 s) overshoots < 2e-7 m
+    assert np.all(gmin[fate == 1] <= 1e-12) and np.all(gmin[fate == 1] > -2e-7)
+    assert np.all(gmin[fate == 0] > 0)
+
+    import pyvista as pv
+
+    tracks = pv.read(out / "aggregate_tracks.vtp")
+    assert tracks.n_cells == 40 and tracks.point_data["orientation"].shape[1] == 4
+    frame = pv.read(sorted((out / "members").glob("*.vtp"))[-1])
+    assert np.array_equal(frame.point_data["radius"], radius)
+    assert frame.n_points == radius.size
