@@ -1,0 +1,133 @@
+"""Benchmark: aggregate-steps per second of the rigid-aggregate engine.
+
+    python scripts/bench_aggregates.py [--case foam_cases/channel] [--steps 10]
+                                       [--counts 1000 10000] [--members 2 10 100]
+                                       [--out scripts/bench_aggregates_results.json]
+
+For each count (aggregates) and size (members: 2 = touching dimer, more = fractal with
+D_f 1.8, k_f 1.3, radius 1 um) it times, after a warm-up step:
+
+- ``free``: the rigid Brownian step in an unbounded shear flow (``aggregates.free``: the
+  6-dof step only, independent of the member count);
+- ``case``: the full step in the solved case (flow sampled at the centres, the centre
+  walked through the mesh, every member walked to and tested against the walls), the
+  aggregates in a box in the middle of the channel, gravity on, Brownian.
+
+All aggregates of a run share one shape (the mobility of a shape is computed once; the
+set-up time of a distinct shape, the 6m x 6m grand resistance and its projection, is
+timed separately as ``mobility_s``).  There are no interactions between aggregates (not
+implemented), so the "with interactions" column of the issue is absent.  Writes a JSON
+file and prints a table; wall and CPU times (the machine may be shared: compare CPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cfpd_foam.aggregates.definition import from_list
+from cfpd_foam.aggregates.dynamics import random_quaternions
+from cfpd_foam.aggregates.free import FreeState, advance_free
+from cfpd_foam.aggregates.generate import dimer, fractal
+from cfpd_foam.aggregates.mobility import body_mobility
+from cfpd_foam.rng import seed_streams
+
+MU = 1e-3
+A = 1e-6
+KT = 1.380649e-23 * 293.15
+
+
+def _shape(m: int):
+    if m == 2:
+        return dimer(A)
+    f = fractal(m, 1.8, 1.3, A, seed=1)
+    return f.centres, f.radii
+
+
+def _timed(fn) -> tuple[float, float]:
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
+
+
+def bench_free(n: int, m: int, steps: int) -> dict:
+    shape = _shape(m)
+    wall_mob, cpu_mob = _timed(lambda: body_mobility(from_list([shape]), MU))
+    body = body_mobility(from_list([shape] * n), MU)
+    st = FreeState(np.zeros((n, 3)), random_quaternions(np.random.default_rng(1), n),
+                   seed_streams(1, np.arange(n)), np.ones(n, bool))
+    g = np.zeros((3, 3))
+    g[0, 1] = 10.0
+    advance_free(st, body, dt=1e-4, n_steps=1, kT=KT, grad=g)
+    wall, cpu = _timed(lambda: advance_free(st, body, dt=1e-4, n_steps=steps, kT=KT, grad=g))
+    return {"mode": "free", "aggregates": n, "members": m, "steps": steps,
+            "wall_s": wall, "cpu_s": cpu, "aggregate_steps_per_s": n * steps / wall,
+            "aggregate_steps_per_cpu_s": n * steps / max(cpu, 1e-9),
+            "mobility_s": wall_mob, "mobility_cpu_s": cpu_mob}
+
+
+def bench_case(case_dir: Path, n: int, m: int, steps: int, loaded) -> dict:
+    from cfpd_foam.aggregates.engine import step
+    from cfpd_foam.aggregates.run import prepare
+
+    from cfpd_foam.aggregates.definition import write_aggregates_csv
+
+    shape_file = Path(tempfile.mkdtemp(prefix="aggregates-bench-")) / f"shape_{m}.csv"
+    write_aggregates_csv(from_list([_shape(m)]), shape_file)
+    over = {"nParticles": str(n), "model": "brownian", "particle.density": "2000",
+            "injection.type": "box", "injection.min": "(2e-3 2e-4 2e-4)",
+            "injection.max": "(8e-3 8e-4 8e-4)", "deltaT": "1e-3"}
+    w0 = time.perf_counter()
+    job = prepare(case_dir, over, {"type": "file", "file": str(shape_file)}, case=loaded)
+    setup = time.perf_counter() - w0
+    step(job.run, job.state, 0.0)
+
+    def go():
+        for k in range(steps):
+            step(job.run, job.state, (k + 1) * 1e-3)
+    wall, cpu = _timed(go)
+    na = job.state.n
+    return {"mode": "case", "aggregates": na, "members": m, "steps": steps, "wall_s": wall,
+            "cpu_s": cpu, "aggregate_steps_per_s": na * steps / wall,
+            "aggregate_steps_per_cpu_s": na * steps / max(cpu, 1e-9), "setup_s": setup,
+            "still_active": int(np.count_nonzero(job.state.fate == 0))}
+
+
+def main() -> None:
+    """Run the benchmark (module docstring)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--case", type=Path, default=Path("foam_cases/channel"))
+    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--counts", type=int, nargs="+", default=[1000, 10000])
+    p.add_argument("--members", type=int, nargs="+", default=[2, 10, 100])
+    p.add_argument("--out", type=Path, default=Path("scripts/bench_aggregates_results.json"))
+    p.add_argument("--no-case", action="store_true", help="only the free-space step")
+    args = p.parse_args()
+    rows = []
+    loaded = None
+    if not args.no_case:
+        from cfpd_foam.foam import load_case
+        loaded = load_case(args.case)
+    for n in args.counts:
+        for m in args.members:
+            rows.append(bench_free(n, m, args.steps))
+            print(rows[-1], flush=True)
+            if loaded is not None:
+                rows.append(bench_case(args.case, n, m, args.steps, loaded))
+                print(rows[-1], flush=True)
+    args.out.write_text(json.dumps({"rows": rows, "note": "2-core machine shared with other "
+                                    "jobs: wall times are loaded; compare CPU"}, indent=2))
+    print(f"\n| mode | aggregates | members | aggregate-steps/s (wall) | per CPU s |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['mode']} | {r['aggregates']} | {r['members']} | "
+              f"{r['aggregate_steps_per_s']:.3g} | {r['aggregate_steps_per_cpu_s']:.3g} |")
+
+
+if __name__ == "__main__":
+    main()
