@@ -72,10 +72,9 @@ def bench_free(n: int, m: int, steps: int) -> dict:
 
 
 def bench_case(case_dir: Path, n: int, m: int, steps: int, loaded) -> dict:
+    from cfpd_foam.aggregates.definition import write_aggregates_csv
     from cfpd_foam.aggregates.engine import step
     from cfpd_foam.aggregates.run import prepare
-
-    from cfpd_foam.aggregates.definition import write_aggregates_csv
 
     shape_file = Path(tempfile.mkdtemp(prefix="aggregates-bench-")) / f"shape_{m}.csv"
     write_aggregates_csv(from_list([_shape(m)]), shape_file)
@@ -122,7 +121,7 @@ def main() -> None:
                 print(rows[-1], flush=True)
     args.out.write_text(json.dumps({"rows": rows, "note": "2-core machine shared with other "
                                     "jobs: wall times are loaded; compare CPU"}, indent=2))
-    print(f"\n| mode | aggregates | members | aggregate-steps/s (wall) | per CPU s |")
+    print("\n| mode | aggregates | members | aggregate-steps/s (wall) | per CPU s |")
     print("|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['mode']} | {r['aggregates']} | {r['members']} | "

@@ -116,3 +116,18 @@ def test_fractal_aggregates_deposit_when_a_member_touches_a_wall(channel_case, t
     frame = pv.read(sorted((out / "members").glob("*.vtp"))[-1])
     assert np.array_equal(frame.point_data["radius"], radius)
     assert frame.n_points == radius.size
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--shape", "colour=3"], "aggregateProperties: unknown entry 'colour'"),
+    (["--shape", "type=blob"], "entry 'type': expected one of dimer, chain, fractal, file"),
+    (["--shape", "type=fractal", "--shape", "fractalDimension=4"],
+     "entry 'fractalDimension': expected a number in [1, 3]"),
+    (["--shape", "type=dimer", "--shape", "members=3"], "a dimer has 2 members"),
+    (["--set", "model=tracer"], "aggregates need model inertial"),
+    (["--shape", "type=file", "--shape", "file=nothing.csv"], "nothing.csv: file not found"),
+])
+def test_bad_settings_are_one_line_errors(channel_case, capsys, args, message):
+    assert agg_main([str(channel_case), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1

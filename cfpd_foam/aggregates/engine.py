@@ -10,13 +10,15 @@ Each step, for the ACTIVE aggregates:
 3. the centre is walked through the mesh to its new position (``mesh.walk``): crossing an
    escape patch ends the aggregate ESCAPED there, a deposit patch DEPOSITED; a reflect or
    rebound patch mirrors the end point back across the face's plane (tried 4 times; then
-   the step of the centre is undone and counted in ``rejected_steps``);
+   the step of the centre is undone and counted in ``rejected_steps``); the fate time
+   is that of the crossing (the walk's fraction of the step);
 4. every member's centre is walked to from the aggregate centre's tet, and its distance to
    the nearest wall face of its tet's wall list (``mesh.nearest_wall``) compared with its
    radius: an aggregate deposits when **any member touches a collecting (deposit) wall**
    (its fate patch that wall's patch), or when a member's centre lies beyond one.  A
    member beyond an open (escape / reflect) patch is not tested (it is partly outside an
-   inlet or outlet; the aggregate's centre decides its fate there).
+   inlet or outlet; the aggregate's centre decides its fate there).  The fate time of a
+   deposition by a member's contact is the end of the step.
 
 The flow is linearised about the centre (U, grad U at the centre, lap U of its tet): for
 aggregates small against the flow's length scale, as the FT-level grand mobility assumes.
@@ -76,8 +78,9 @@ class Counters:
 
 @nb.njit(cache=True)
 def _move_centres(geo, neighbours, bface_patch, bface_normal, bface_xyz, action, x, disp,
-                  cell, fate, patch, counts):
+                  cell, fate, patch, tfrac, counts):
     """Walk each active centre along disp (step 3 of the module docstring), in place;
+    tfrac (A,) the fraction of the step at which a centre escaped or deposited;
     counts[0] += undone steps, counts[1] += mirrorings."""
     for k in range(x.shape[0]):
         if fate[k] != ACTIVE:
@@ -107,6 +110,7 @@ def _move_centres(geo, neighbours, bface_patch, bface_normal, bface_xyz, action,
                 cell[k] = c1
                 fate[k] = ESCAPED if act == ESCAPE else DEPOSITED
                 patch[k] = p
+                tfrac[k] = t
                 done = True
                 break
             if act == REFLECT or act == REBOUND:
@@ -226,9 +230,11 @@ def step(run: AggregateRun, st: AggregateState, t: float) -> None:
                disp, th)
     before = st.fate.copy()
     counts = np.zeros(3, np.int64)
+    tfrac = np.ones(na)
     _move_centres(m.geo, m.neighbours, m.bface_patch, m.bface_normal, m.bface_xyz,
-                  run.action, st.x, disp, st.cell, st.fate, st.patch, counts)
+                  run.action, st.x, disp, st.cell, st.fate, st.patch, tfrac, counts)
     run.counters.rejected_steps += int(counts[0])
     run.counters.mirrored += int(counts[1])
-    st.t_fate[(before == ACTIVE) & (st.fate != ACTIVE)] = t + run.dt
+    ended = (before == ACTIVE) & (st.fate != ACTIVE)
+    st.t_fate[ended] = t + tfrac[ended] * run.dt
     _contacts(run, st, t + run.dt)

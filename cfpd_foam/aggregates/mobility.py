@@ -82,11 +82,14 @@ def _axial(c: np.ndarray) -> np.ndarray:
     return np.array([w[2, 1], w[0, 2], w[1, 0]])
 
 
-def centre_of_mobility(b: np.ndarray, a: np.ndarray, mu: float) -> np.ndarray:
-    """Offset d (3,) [m] from the frame of b (m, 3) to the centre of mobility."""
+def centre_of_mobility(b: np.ndarray, a: np.ndarray, mu: float,
+                       r_grand: np.ndarray | None = None) -> np.ndarray:
+    """Offset d (3,) [m] from the frame of b (m, 3) to the centre of mobility (r_grand:
+    the members' grand resistance if already computed; it depends on their relative
+    positions only)."""
     if b.shape[0] == 1:
         return b[0].copy()
-    r_grand = grand_resistance(b, a, mu)
+    r_grand = grand_resistance(b, a, mu) if r_grand is None else r_grand
     x0 = b.mean(axis=0)
     m0 = np.linalg.inv(_rb(b - x0, r_grand))
     c0 = m0[3:, :3]
@@ -116,7 +119,8 @@ class BodyMobility:
     centre_shift: np.ndarray
 
 
-def aggregate_mobility(b: np.ndarray, a: np.ndarray, mu: float
+def aggregate_mobility(b: np.ndarray, a: np.ndarray, mu: float,
+                       r_grand: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """M_rb (6, 6), K (6, 3, 3) and L (6, 3) (module docstring) of one aggregate with
     member offsets b (m, 3) [m] from its reference point and radii a (m,) [m].  One
@@ -129,7 +133,7 @@ def aggregate_mobility(b: np.ndarray, a: np.ndarray, mu: float
         faxen = np.zeros((6, 3))
         faxen[:3] = np.eye(3) * (a[0] * a[0] / 6.0)
         return mob, np.zeros((6, 3, 3)), faxen
-    r_grand = grand_resistance(b, a, mu)
+    r_grand = grand_resistance(b, a, mu) if r_grand is None else r_grand
     s = rigid_matrix(b)
     r_rb = s.T @ r_grand @ s
     mob = np.linalg.inv(0.5 * (r_rb + r_rb.T))
@@ -168,8 +172,9 @@ def body_mobility(agg: AggregateSet, mu: float) -> BodyMobility:
             mob[k], sq[k], shear[k], fax[k] = mob[j], sq[j], shear[j], fax[j]
             d = c[0] + (shift[j] - agg.members(j)[0][0])
         else:
-            d = centre_of_mobility(c, r, mu)
-            mob[k], shear[k], fax[k] = aggregate_mobility(c - d, r, mu)
+            rg = grand_resistance(c, r, mu) if c.shape[0] > 1 else None
+            d = centre_of_mobility(c, r, mu, rg)
+            mob[k], shear[k], fax[k] = aggregate_mobility(c - d, r, mu, rg)
             sq[k] = (np.sqrt(mob[k]) if c.shape[0] == 1 else np.linalg.cholesky(mob[k]))
             done[key] = k
         offs[agg.ptr[k]:agg.ptr[k + 1]] = c - d
