@@ -129,11 +129,19 @@ def _move_centres(geo, neighbours, bface_patch, bface_normal, bface_xyz, action,
 
 @nb.njit(cache=True)
 def _member_contacts(geo, neighbours, bface_patch, bface_xyz, action, wall_ptr, wall_idx,
-                     ptr, pos, radii, x, cell, fate, patch, counts):
+                     centre_ptr, centre_idx, bound, ptr, pos, radii, x, cell, fate, patch,
+                     counts):
     """Step 4 of the module docstring: an active aggregate deposits when a member
-    touches a deposit wall or lies beyond one; counts[2] += members found beyond a wall."""
+    touches a deposit wall or lies beyond one; counts[2] += members found beyond a wall.
+    An aggregate whose bounding sphere (radius bound[k] about its centre) is clear of
+    every deposit wall listed for the centre's tet (lists centre_ptr, centre_idx with a
+    reach >= max bound) is skipped: none of its members can touch one."""
     for k in range(x.shape[0]):
         if fate[k] != ACTIVE:
+            continue
+        dc, fc, _a, _b, _c = nearest_wall(centre_ptr, centre_idx, bface_xyz, cell[k],
+                                          x[k, 0], x[k, 1], x[k, 2])
+        if fc < 0 or dc > bound[k]:
             continue
         for i in range(ptr[k], ptr[k + 1]):
             st, c1, bf, _t, _n = walk(geo, neighbours, cell[k], x[k, 0], x[k, 1], x[k, 2],
@@ -161,7 +169,9 @@ class AggregateRun:
     """What the step needs besides the state: the mesh and flow, the bodies, the patch
     actions (P,) int8, the deposit walls' lists (wall_ptr, wall_idx) with a reach of at
     least the largest member radius, member radii (M,) [m], buoyant masses (A,) [kg] and
-    moments (A, 3) [kg m], gravity (3,) [m/s^2], kT [J], dt [s]."""
+    moments (A, 3) [kg m], gravity (3,) [m/s^2], kT [J], dt [s]; bound (A,) [m] each
+    aggregate's bounding radius max |b_i| + a_i and (centre_ptr, centre_idx) the deposit
+    walls' lists with a reach of at least max(bound)."""
 
     mesh: object
     flow: object
@@ -176,6 +186,9 @@ class AggregateRun:
     gravity: np.ndarray
     kT: float
     dt: float
+    bound: np.ndarray
+    centre_ptr: np.ndarray
+    centre_idx: np.ndarray
     counters: Counters = field(default_factory=Counters)
 
 
@@ -197,8 +210,9 @@ def _contacts(run: AggregateRun, st: AggregateState, t: float) -> None:
     counts = np.zeros(3, np.int64)
     m = run.mesh
     _member_contacts(m.geo, m.neighbours, m.bface_patch, m.bface_xyz, run.action,
-                     run.wall_ptr, run.wall_idx, run.ptr, members_lab(run, st), run.radii,
-                     st.x, st.cell, st.fate, st.patch, counts)
+                     run.wall_ptr, run.wall_idx, run.centre_ptr, run.centre_idx, run.bound,
+                     run.ptr, members_lab(run, st), run.radii, st.x, st.cell, st.fate,
+                     st.patch, counts)
     run.counters.member_beyond_wall += int(counts[2])
     st.t_fate[(before == ACTIVE) & (st.fate != ACTIVE)] = t
 

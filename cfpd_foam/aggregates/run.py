@@ -157,9 +157,7 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
     n = cfg.n_particles
     agg = build_aggregates(case_dir, shape, n, cfg.seed)
     body = body_mobility(agg, cfg.fluid.mu)
-    reach_b = np.array([float(np.max(np.linalg.norm(body.offsets[agg.ptr[k]:agg.ptr[k + 1]],
-                                                     axis=1) + agg.members(k)[1]))
-                        for k in range(agg.n_aggregates)])
+    reach_b = bounding_radii(agg.ptr, body.offsets, agg.radii)
     a_max = float(agg.radii.max())
     # wall lists: deposit walls within reach of a member; injection: bounding radius
     h_mean = float(np.cbrt(mesh.volume.mean()))
@@ -196,12 +194,14 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
         cell=np.ascontiguousarray(res.cell[: na], np.int64),
         rng=seed_streams(cfg.seed, ids), fate=np.zeros(na, np.int8),
         patch=np.full(na, -1, np.int32), t_fate=np.full(na, np.nan), id=ids)
+    centre_ptr, centre_idx = case.wall_lists(dep_mask, b_max)
     rho_p = float(cfg.particle.density.value)
     weight, moment = buoyant_loads(agg.ptr, body.offsets, agg.radii, rho_p, cfg.fluid.rho)
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
     run = AggregateRun(mesh, flow, body, agg.ptr, agg.radii, action.astype(np.int8),
                        wall_ptr, wall_idx, weight, moment, np.asarray(cfg.gravity, float), kT,
-                       cfg.delta_t)
+                       cfg.delta_t, bounding_radii(agg.ptr, body.offsets, agg.radii),
+                       centre_ptr, centre_idx)
     check_initial_contacts(run, st, inj.time)
     report = {"requested": int(res.requested), "injected": int(na),
               "redrawn_outside": int(getattr(res, "redrawn_outside", 0)),
@@ -209,6 +209,13 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
               "rejected_outside": int(getattr(res, "rejected_outside", 0)),
               "rejected_near_wall": int(getattr(res, "rejected_near_wall", 0))}
     return AggregateJob(cfg, case, agg, st, run, report)
+
+
+def bounding_radii(ptr: np.ndarray, offsets: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(A,) [m] the radius max |b_i| + a_i of each aggregate's bounding sphere about its
+    centre of mobility."""
+    ext = np.linalg.norm(offsets, axis=1) + radii
+    return np.maximum.reduceat(ext, ptr[:-1]) if ext.size else np.zeros(0)
 
 
 def fate_summary(st: AggregateState, patch_names: list[str]) -> dict[str, Any]:
