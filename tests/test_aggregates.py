@@ -340,3 +340,15 @@ def test_brownian_fractal_orientation_isotropic_and_mean_settling():
                  g=(0, 0, -9.81))
     v_mean = np.trace(bd.mob[0, :3, :3]) / 3 * w[0] * -9.81
     assert np.mean(st.x[:, 2]) / t_end / v_mean == pytest.approx(1.0, abs=0.05)
+
+
+def test_random_orientations_are_uniform():
+    """Injection orientations: 2x10^4 Haar quaternions; <R_ij> = 0 (std 0.0041 each,
+    tolerance 0.02) and the body z axis's z component uniform on [-1, 1] (chi^2, 9
+    degrees of freedom, 99.9 % point 27.9)."""
+    q = random_quaternions(np.random.default_rng(4), 20_000)
+    assert np.abs(np.linalg.norm(q, axis=1) - 1).max() < 1e-15
+    rot = rotation_matrices(q)
+    assert np.abs(rot.mean(axis=0)).max() < 0.02
+    hist, _ = np.histogram(rot[:, 2, 2], bins=10, range=(-1, 1))
+    assert np.sum((hist - 2000) ** 2 / 2000) < 27.9
