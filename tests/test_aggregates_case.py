@@ -34,11 +34,14 @@ def _positions(tmp_path, n, seed):
 
 
 @pytest.mark.slow
-def test_one_member_aggregates_match_the_sphere_engine(channel_case, tmp_path, run_dirs):
-    """30 glass spheres of 10 um settling through the channel's flow, overdamped
-    (deterministic), tracked by the single-sphere engine (``cfpd_foam track``) and as
-    one-member aggregates from the same positions: the same fate and patch for every one,
-    and the same final centres to rounding (|dx| < 1e-16 m in a 1e-2 m domain)."""
+@pytest.mark.parametrize("integrator", ["overdamped", "exact"])
+def test_one_member_aggregates_match_the_sphere_engine(channel_case, tmp_path, run_dirs,
+                                                       integrator):
+    """30 glass spheres of 10 um settling through the channel's flow, deterministic,
+    overdamped or inertial (exact OU, dt/tau_p = 72), tracked by the single-sphere engine
+    (``cfpd_foam track``) and as one-member aggregates from the same positions: the same
+    fate and patch for every one, and the same final centres to rounding (|dx| < 1e-16 m
+    in a 1e-2 m domain)."""
     from cfpd_foam.track import main as track_main
 
     pos = _positions(tmp_path, 30, 1)
@@ -46,7 +49,7 @@ def test_one_member_aggregates_match_the_sphere_engine(channel_case, tmp_path, r
     shape.write_text("aggregate,x,y,z,radius\n0,0,0,0,5e-6\n")
     name = f"agg_test_{tmp_path.name}"
     common = ["--set", "injection.type=file", "--set", f"injection.file={pos}",
-              "--set", "integrator=overdamped", "--set", "endTime=2",
+              "--set", f"integrator={integrator}", "--set", "endTime=2",
               "--set", "writeInterval=0.5", "--set", "rotation=false"]
     sphere_dir = channel_case / "postProcessing" / "cfpd" / name
     agg_dir = channel_case / "postProcessing" / "cfpd_aggregates" / name

@@ -43,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--dt", type=float, help="time step deltaT [s]")
     p.add_argument("--end-time", type=float, help="endTime [s]")
     p.add_argument("--model", choices=("inertial", "brownian"),
-                   help="inertial: deterministic overdamped; brownian: with Brownian motion")
+                   help="inertial: deterministic; brownian: with Brownian motion")
     p.add_argument("--name", help="run folder name (default run_001, run_002, ...)")
     p.add_argument("--set", action="append", type=_kv, default=[], metavar="KEY=VALUE",
                    help="a trackProperties entry, e.g. injection.type=box")

@@ -47,15 +47,15 @@ def rotation_matrix(q0, q1, q2, q3, r):
 
 @nb.njit(cache=True)
 def draw_xi(rng, active, xi):
-    """xi (A, 6) standard normals from each active aggregate's stream rng (A,) uint64
-    (advanced in place); zeros for the others."""
+    """xi (A, K) standard normals (K = 6 overdamped, 12 inertial) from each active
+    aggregate's stream rng (A,) uint64 (advanced in place); zeros for the others."""
     for k in range(rng.shape[0]):
         if not active[k]:
-            for j in range(6):
+            for j in range(xi.shape[1]):
                 xi[k, j] = 0.0
             continue
         s = rng[k]
-        for j in range(6):
+        for j in range(xi.shape[1]):
             x, s = normal_s(s)
             xi[k, j] = x
         rng[k] = s

@@ -5,8 +5,9 @@ Each step, for the ACTIVE aggregates:
 
 1. the flow at the centre (tet ``cell``): U, grad U, Omega and the tet's lap U
    (``flow.sample``, Eq. 41); gravity and buoyancy on the members (``dynamics.gravity_load``);
-2. the rigid overdamped step (``dynamics.rigid_step``), Brownian with the aggregate's own
-   random stream when kT > 0;
+2. the rigid overdamped step (``dynamics.rigid_step``) or, in the inertial regime, the
+   exact OU step of velocity and position (``inertial.inertial_step``), Brownian with the
+   aggregate's own random stream when kT > 0;
 3. the centre is walked through the mesh to its new position (``mesh.walk``): crossing an
    escape patch ends the aggregate ESCAPED there, a deposit patch DEPOSITED; a reflect or
    rebound patch mirrors the end point back across the face's plane (tried 4 times; then
@@ -35,6 +36,7 @@ from ..flow import sample, vorticity_half
 from ..mesh import WALK_BOUNDARY, WALK_INSIDE, nearest_wall, walk
 from ..particles import ACTIVE, DEPOSIT, DEPOSITED, ESCAPE, ESCAPED, INVALID, REBOUND, REFLECT
 from .dynamics import draw_xi, gravity_load, member_positions, rigid_step
+from .inertial import inertial_step
 from .mobility import BodyMobility
 
 MAX_WALK = 10000
@@ -47,7 +49,8 @@ class AggregateState:
 
     x (A, 3) [m] centres of mobility; q (A, 4) orientations; cell (A,) tets of the
     centres; rng (A,) uint64 streams; fate (A,) int8 (particles.ACTIVE ...); patch (A,)
-    int32 patch of the fate (-1); t_fate (A,) [s]; id (A,) int64.
+    int32 patch of the fate (-1); t_fate (A,) [s]; id (A,) int64; v (A, 6) lab-frame
+    (u, omega) [m/s, rad/s] in the inertial regime (None: overdamped).
     """
 
     x: np.ndarray
@@ -58,6 +61,7 @@ class AggregateState:
     patch: np.ndarray
     t_fate: np.ndarray
     id: np.ndarray
+    v: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -171,7 +175,8 @@ class AggregateRun:
     least the largest member radius, member radii (M,) [m], buoyant masses (A,) [kg] and
     moments (A, 3) [kg m], gravity (3,) [m/s^2], kT [J], dt [s]; bound (A,) [m] each
     aggregate's bounding radius max |b_i| + a_i and (centre_ptr, centre_idx) the deposit
-    walls' lists with a reach of at least max(bound)."""
+    walls' lists with a reach of at least max(bound); phi, sqrt_q (A, 12, 12): the
+    inertial regime's exact OU tables (``inertial.inertial_tables``; None: overdamped)."""
 
     mesh: object
     flow: object
@@ -189,6 +194,8 @@ class AggregateRun:
     bound: np.ndarray
     centre_ptr: np.ndarray
     centre_idx: np.ndarray
+    phi: np.ndarray | None = None
+    sqrt_q: np.ndarray | None = None
     counters: Counters = field(default_factory=Counters)
 
 
@@ -232,16 +239,22 @@ def step(run: AggregateRun, st: AggregateState, t: float) -> None:
     f = np.zeros((na, 3))
     tq = np.zeros((na, 3))
     gravity_load(st.q, run.weight, run.moment, run.gravity, f, tq)
-    xi = np.zeros((na, 6))
+    inertial = run.phi is not None
+    xi = np.zeros((na, 12 if inertial else 6))
     amp = float(np.sqrt(2.0 * run.kT * run.dt))
     if run.kT > 0.0:
         draw_xi(st.rng, active, xi)
     disp = np.empty((na, 3))
     th = np.empty((na, 3))
     b = run.body
-    rigid_step(active, st.q, b.mob, b.sqrt_mob, b.shear, b.faxen, u, om,
-               np.ascontiguousarray(g), np.ascontiguousarray(lap), f, tq, xi, amp, run.dt,
-               disp, th)
+    if inertial:
+        inertial_step(active, st.q, st.v, run.phi, run.sqrt_q, b.mob, b.shear, b.faxen, u,
+                      om, np.ascontiguousarray(g), np.ascontiguousarray(lap), f, tq, xi,
+                      run.dt, disp, th)
+    else:
+        rigid_step(active, st.q, b.mob, b.sqrt_mob, b.shear, b.faxen, u, om,
+                   np.ascontiguousarray(g), np.ascontiguousarray(lap), f, tq, xi, amp,
+                   run.dt, disp, th)
     before = st.fate.copy()
     counts = np.zeros(3, np.int64)
     tfrac = np.ones(na)

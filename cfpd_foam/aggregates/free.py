@@ -81,3 +81,37 @@ def advance_free(state: FreeState, body: BodyMobility, *, dt: float, n_steps: in
              np.asarray(g, np.float64), float(np.sqrt(2.0 * kT * dt)), float(dt),
              int(n_steps), int(every), out_x, out_q)
     return out_x, out_q
+
+
+def advance_free_inertial(state: FreeState, v: np.ndarray, body: BodyMobility,
+                          phi: np.ndarray, sq: np.ndarray, *, dt: float, n_steps: int,
+                          kT: float = 0.0, grad=None, weight=None, moment=None,
+                          g=(0.0, 0.0, 0.0)) -> None:
+    """``advance_free`` with the inertial exact OU step (``inertial.inertial_step``):
+    v (A, 6) lab-frame velocities (updated), phi, sq (A, 12, 12) its tables for dt and kT
+    (``inertial.inertial_tables``)."""
+    from .dynamics import draw_xi, gravity_load
+    from .inertial import inertial_step
+
+    na = state.x.shape[0]
+    grad = np.zeros((3, 3)) if grad is None else np.asarray(grad, np.float64)
+    weight = np.zeros(na) if weight is None else np.asarray(weight, np.float64)
+    moment = np.zeros((na, 3)) if moment is None else np.asarray(moment, np.float64)
+    om = np.tile(0.5 * np.array([grad[2, 1] - grad[1, 2], grad[0, 2] - grad[2, 0],
+                                 grad[1, 0] - grad[0, 1]]), (na, 1))
+    gr = np.ascontiguousarray(np.broadcast_to(grad, (na, 3, 3)))
+    lap = np.zeros((na, 3))
+    f = np.zeros((na, 3))
+    t = np.zeros((na, 3))
+    xi = np.zeros((na, 12))
+    disp = np.empty((na, 3))
+    th = np.empty((na, 3))
+    gv = np.asarray(g, np.float64)
+    for _ in range(n_steps):
+        u = np.ascontiguousarray(state.x @ grad.T)
+        gravity_load(state.q, weight, moment, gv, f, t)
+        if kT > 0.0:
+            draw_xi(state.rng, state.active, xi)
+        inertial_step(state.active, state.q, v, phi, sq, body.mob, body.shear, body.faxen,
+                      u, om, gr, lap, f, t, xi, dt, disp, th)
+        state.x += disp

@@ -2,7 +2,9 @@
 
 Settings: the case's ``constant/trackProperties`` (the tracker's own entries, read by
 ``config.load_config``: ``deltaT``, ``endTime``, ``writeInterval``, ``seed``, ``model``
-(inertial: deterministic overdamped; brownian: with Brownian motion), ``temperature``,
+(inertial: deterministic; brownian: with Brownian motion), ``integrator`` (auto: the
+inertial exact OU step while deltaT <= 1e3 relaxation times, else overdamped; exact;
+overdamped), ``injection.velocity`` (inertial: fluid or zero), ``temperature``,
 ``gravity``, ``fluid``, ``patches``, ``injection`` (type patch, box or file: the
 centres), ``nParticles`` (the number of aggregates), ``particle.density`` (of the
 members, a number)) and the shapes in ``constant/aggregateProperties``::
@@ -202,6 +204,18 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
                        wall_ptr, wall_idx, weight, moment, np.asarray(cfg.gravity, float), kT,
                        cfg.delta_t, bounding_radii(agg.ptr, body.offsets, agg.radii),
                        centre_ptr, centre_idx)
+    scheme = _scheme(cfg, run, rho_p)
+    if scheme == "exact":
+        from ..flow import sample, vorticity_half
+        from .inertial import inertial_tables
+
+        _mg, run.phi, run.sqrt_q = inertial_tables(agg.ptr, body.offsets, agg.radii, rho_p,
+                                                   body.mob, kT, cfg.delta_t)
+        st.v = np.zeros((na, 6))
+        if inj.velocity == "fluid" and na:
+            u0, g0 = sample(mesh, flow, st.cell, st.x)
+            st.v[:, :3] = u0
+            st.v[:, 3:] = vorticity_half(g0)
     check_initial_contacts(run, st, inj.time)
     report = {"requested": int(res.requested), "injected": int(na),
               "redrawn_outside": int(getattr(res, "redrawn_outside", 0)),
@@ -209,6 +223,35 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
               "rejected_outside": int(getattr(res, "rejected_outside", 0)),
               "rejected_near_wall": int(getattr(res, "rejected_near_wall", 0))}
     return AggregateJob(cfg, case, agg, st, run, report)
+
+
+# as the sphere engine's ``choose_scheme``: overdamped once dt exceeds 1e3 relaxation times
+AUTO_OVERDAMPED_X = 1.0e3
+
+
+def _scheme(cfg: TrackConfig, run: AggregateRun, rho_p: float) -> str:
+    """'exact' (inertial OU) or 'overdamped', from the ``integrator`` entry (auto: by
+    deltaT against the slowest relaxation time of the aggregates, the largest
+    eigenvalue of M_g M_b)."""
+    if cfg.integrator in ("exact", "overdamped"):
+        return cfg.integrator
+    if cfg.integrator != "auto":
+        raise ConfigError(f"{cfg.source}: entry 'integrator': aggregates take auto, exact "
+                          f"or overdamped, got {cfg.integrator!r}.")
+    from .inertial import mass_matrix
+
+    tau = 0.0
+    seen: set[bytes] = set()
+    for k in range(run.ptr.shape[0] - 1):
+        b = run.body.offsets[run.ptr[k]:run.ptr[k + 1]]
+        a = run.radii[run.ptr[k]:run.ptr[k + 1]]
+        key = b.tobytes() + a.tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        ev = np.linalg.eigvals(mass_matrix(b, a, rho_p) @ run.body.mob[k]).real
+        tau = max(tau, float(ev.max()))
+    return "overdamped" if cfg.delta_t > AUTO_OVERDAMPED_X * tau else "exact"
 
 
 def bounding_radii(ptr: np.ndarray, offsets: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -268,7 +311,8 @@ def run_job(job: AggregateJob, folder: Path) -> dict[str, Any]:
                    "member_beyond_wall": run.counters.member_beyond_wall},
         "timing": {"steps_s": wall,
                    "aggregate_steps_per_s": float(st.n * max(k, 1) / max(wall, 1e-9))},
-        "settings": {"deltaT": cfg.delta_t, "endTime": cfg.end_time, "model": cfg.model,
+        "settings": {"scheme": "exact" if run.phi is not None else "overdamped",
+                     "deltaT": cfg.delta_t, "endTime": cfg.end_time, "model": cfg.model,
                      "seed": cfg.seed, "temperature": cfg.temperature,
                      "gravity": list(cfg.gravity), "rho_f": cfg.fluid.rho,
                      "mu": cfg.fluid.mu, "density": float(cfg.particle.density.value)},
