@@ -94,7 +94,8 @@ def bench_case(case_dir: Path, n: int, m: int, steps: int, loaded) -> dict:
     return {"mode": "case", "aggregates": na, "members": m, "steps": steps, "wall_s": wall,
             "cpu_s": cpu, "aggregate_steps_per_s": na * steps / wall,
             "aggregate_steps_per_cpu_s": na * steps / max(cpu, 1e-9), "setup_s": setup,
-            "still_active": int(np.count_nonzero(job.state.fate == 0))}
+            "still_active": int(np.count_nonzero(job.state.fate == 0)),
+            "scheme": "overdamped" if job.run.phi is None else "exact"}
 
 
 def main() -> None:

@@ -134,3 +134,30 @@ def test_bad_settings_are_one_line_errors(channel_case, capsys, args, message):
     assert agg_main([str(channel_case), *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err and err.count("\n") == 1
+
+
+def test_aggregates_listed_in_the_dictionary(channel_case, tmp_path, run_dirs):
+    """type list: the members of each aggregate given in aggregateProperties (here by
+    --shape, read with OpenFOAM syntax), used in turn; a deterministic 5-step run keeps
+    each aggregate's member distances."""
+    name = f"agg_test_{tmp_path.name}"
+    out = channel_case / "postProcessing" / "cfpd_aggregates" / name
+    run_dirs.append(out)
+    rc = agg_main([str(channel_case), "--n", "4", "--end-time", "0.005", "--name", name,
+                   "--set", "writeInterval=0.005", "--shape", "type=list", "--shape",
+                   "aggregates=( ((0 0 0 2e-6) (3e-6 0 0 1e-6)) ((0 0 0 1e-6) (0 2e-6 0 1e-6)"
+                   " (0 4e-6 0 1e-6)) )"])
+    assert rc == 0
+    with h5py.File(out / "aggregates.h5") as f:
+        sizes = f["particles/aggregates/members"][:]
+        mem = f["particles/members/position/value"][-1]
+    assert list(sizes) == [2, 3, 2, 3]
+    assert np.linalg.norm(mem[1] - mem[0]) == pytest.approx(3e-6, rel=1e-12)
+    assert np.linalg.norm(mem[4] - mem[2]) == pytest.approx(4e-6, rel=1e-12)
+
+
+def test_bad_member_list_is_an_error(channel_case, capsys):
+    assert agg_main([str(channel_case), "--shape", "type=list", "--shape",
+                     "aggregates=( ((0 0 0)) )"]) == 2
+    err = capsys.readouterr().err
+    assert "entry 'aggregates', aggregate 0: expected a list of members (x y z radius)" in err

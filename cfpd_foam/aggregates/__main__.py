@@ -19,16 +19,6 @@ def _kv(text: str) -> tuple[str, str]:
     return k.strip(), v.strip()
 
 
-def _value(v: str):
-    try:
-        return int(v)
-    except ValueError:
-        try:
-            return float(v)
-        except ValueError:
-            return v
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     p = argparse.ArgumentParser(
@@ -60,8 +50,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                      ("model", args.model)):
         if val is not None:
             over[key] = str(val)
-    shape = {k: _value(v) for k, v in args.shape}
     try:
+        from ..config import apply_overrides
+
+        # values read with OpenFOAM syntax, as --set's (numbers, words, nested lists)
+        shape, _given = apply_overrides({}, dict(args.shape))
         job = prepare(args.case, over, shape)
         folder = new_folder(args.case, args.name)
         summary = run_job(job, folder)

@@ -9,7 +9,7 @@ overdamped), ``injection.velocity`` (inertial: fluid or zero), ``temperature``,
 centres), ``nParticles`` (the number of aggregates), ``particle.density`` (of the
 members, a number)) and the shapes in ``constant/aggregateProperties``::
 
-    type      fractal;     // dimer | chain | fractal | file
+    type      fractal;     // dimer | chain | fractal | file | list
     radius    5e-7;        // member radius [m] (dimer: first sphere)
     radius2   5e-7;        // dimer: second sphere (default: radius)
     members   10;          // chain, fractal: members per aggregate
@@ -17,6 +17,8 @@ members, a number)) and the shapes in ``constant/aggregateProperties``::
     prefactor 1.3;         // fractal: k_f
     file      "aggregates.csv";  // type file: members (aggregate, x, y, z, radius), relative
                                  // to the case; its aggregates are used in turn
+    aggregates ( ( (0 0 0 1e-6) (2e-6 0 0 1e-6) ) ( ... ) );  // type list: members
+                                 // (x y z radius) [m] of each aggregate, used in turn
 
 Each aggregate gets a uniformly random orientation (seeded) and is injected with its
 centre of mobility at a position of the tracker's injection (patch, box or file) that is
@@ -50,7 +52,9 @@ from .output import Frames, write_outputs, write_summary
 
 AGGREGATE_PROPERTIES = "constant/aggregateProperties"
 K_BOLTZMANN = 1.380649e-23
-_KEYS = {"type", "radius", "radius2", "members", "fractalDimension", "prefactor", "file"}
+_KEYS = {"type", "radius", "radius2", "members", "fractalDimension", "prefactor", "file",
+         "aggregates"}
+SHAPE_TYPES = (*GENERATORS, "file", "list")
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,7 @@ class ShapeSettings:
     fractal_dimension: float = 1.8
     prefactor: float = 1.3
     file: str = "aggregates.csv"
+    members_list: tuple = ()
 
 
 def _num(where: str, key: str, v: Any, lo: float, hi: float = math.inf,
@@ -92,9 +97,9 @@ def read_shape_settings(case: Path, overrides: dict[str, Any] | None = None
         raise ConfigError(f"{where}: unknown entry '{unknown[0]}'. Valid entries: "
                           f"{', '.join(sorted(_KEYS))}.")
     kind = str(raw.get("type", "dimer"))
-    if kind not in (*GENERATORS, "file"):
-        raise ConfigError(f"{where}: entry 'type': expected one of {', '.join(GENERATORS)}, "
-                          f"file; got {kind!r}.")
+    if kind not in SHAPE_TYPES:
+        raise ConfigError(f"{where}: entry 'type': expected one of {', '.join(SHAPE_TYPES)};"
+                          f" got {kind!r}.")
     s = ShapeSettings(
         type=kind,
         radius=_num(where, "radius", raw.get("radius", 5e-7), 1e-300),
@@ -105,6 +110,7 @@ def read_shape_settings(case: Path, overrides: dict[str, Any] | None = None
                                1.0, 3.0),
         prefactor=_num(where, "prefactor", raw.get("prefactor", 1.3), 1e-6),
         file=str(raw.get("file", "aggregates.csv")),
+        members_list=_members_list(where, raw.get("aggregates")) if kind == "list" else (),
     )
     if s.type == "dimer" and "members" in raw and int(raw["members"]) != 2:
         raise ConfigError(f"{where}: entry 'members': a dimer has 2 members, got "
@@ -112,9 +118,41 @@ def read_shape_settings(case: Path, overrides: dict[str, Any] | None = None
     return s
 
 
+def _members_list(where: str, raw: Any) -> tuple:
+    """The ``aggregates`` entry of type list: a list of aggregates, each a list of members
+    (x y z radius) [m]; returns a tuple of (centres (m, 3), radii (m,))."""
+    example = "aggregates ( ( (0 0 0 1e-6) (2e-6 0 0 1e-6) ) );"
+    if raw is None:
+        raise ConfigError(f"{where}: type list needs the entry 'aggregates', a list of "
+                          f"aggregates of members (x y z radius) [m], e.g. {example}")
+    out = []
+    try:
+        items = list(raw)
+    except TypeError:
+        items = None
+    if not items:
+        raise ConfigError(f"{where}: entry 'aggregates': expected a non-empty list of "
+                          f"aggregates, e.g. {example}")
+    for k, agg in enumerate(items):
+        try:
+            arr = np.asarray(agg, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = np.zeros((0,))
+        if arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 1:
+            raise ConfigError(f"{where}: entry 'aggregates', aggregate {k}: expected a list "
+                              f"of members (x y z radius), got {agg!r}. E.g. {example}")
+        out.append((arr[:, :3].copy(), arr[:, 3].copy()))
+    return tuple(out)
+
+
 def build_aggregates(case: Path, shape: ShapeSettings, count: int, seed: int) -> AggregateSet:
     """``count`` aggregates as the settings say (file: its aggregates in turn)."""
     where = str(Path(case) / AGGREGATE_PROPERTIES)
+    if shape.type == "list":
+        from .definition import from_list
+
+        base = shape.members_list
+        return from_list([base[k % len(base)] for k in range(count)], where)
     if shape.type == "file":
         base = read_aggregates_csv(Path(case) / shape.file)
         members = [base.members(k % base.n_aggregates) for k in range(count)]
