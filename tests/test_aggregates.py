@@ -448,3 +448,11 @@ def test_inertial_dimer_accelerates_to_its_settling_velocity():
                              + rot @ body.mob[0, :3, 3:] @ rot.T @ np.cross(rot @ m[0], g),
                              np.zeros(3)])
     assert abs(v[0, 2] - vt_now[2]) < 0.02 * abs(vt_now[2])
+
+
+def test_tracked_members_cap_the_member_frames():
+    from cfpd_foam.aggregates.run import tracked_members
+
+    ptr = np.array([0, 2, 5, 6, 8, 10])
+    assert np.array_equal(tracked_members(ptr, 10), np.arange(10))
+    assert np.array_equal(tracked_members(ptr, 2), [0, 1, 8, 9])

@@ -6,7 +6,8 @@ Files (in the run folder):
   data ``time`` [s] and ``orientation`` (w, x, y, z) unit quaternion (body -> lab); cell
   data ``id``, ``fate`` (0 active, 1 deposited, 2 escaped, 3 invalid), ``patch`` (-1
   none), ``members``, ``t_fate`` [s];
-- ``members.pvd`` + ``members/members_NNNN.vtp``: the members at every output time as
+- ``members.pvd`` + ``members/members_NNNN.vtp``: the members (of every aggregate, or of
+  at most ``output.maxTrackParticles`` evenly spaced ones) at every output time as
   points with point data ``radius`` and ``diameter`` [m] and ``aggregate`` (its id):
   in ParaView, Glyph filter, glyph type Sphere, scale array ``diameter``, scale factor
   1 (the sphere source has radius 0.5) -- or ``radius`` with factor 2;
@@ -70,9 +71,11 @@ def _track_arrays(frames: Frames, fate_step: np.ndarray) -> tuple[np.ndarray, ..
 
 def write_outputs(folder: Path, frames: Frames, *, ids: np.ndarray, fate: np.ndarray,
                   patch: np.ndarray, t_fate: np.ndarray, ptr: np.ndarray, radii: np.ndarray,
-                  offsets: np.ndarray, patch_names: list[str], settings: dict[str, Any]
-                  ) -> list[Path]:
-    """Write the files of the module docstring into ``folder``; returns their paths."""
+                  offsets: np.ndarray, member_index: np.ndarray, patch_names: list[str],
+                  settings: dict[str, Any]) -> list[Path]:
+    """Write the files of the module docstring into ``folder``; returns their paths.
+    member_index (K,): the member rows recorded in ``frames.members`` (all members, or
+    those of the tracked aggregates)."""
     folder = Path(folder)
     t = np.asarray(frames.times)
     # the last frame at or before each aggregate's fate (all frames for active ones)
@@ -88,7 +91,9 @@ def write_outputs(folder: Path, frames: Frames, *, ids: np.ndarray, fate: np.nda
                           field_strings={"patch_names": patch_names})]
     mdir = folder / "members"
     mdir.mkdir(exist_ok=True)
-    agg_of = np.repeat(ids.astype(np.int64), sizes)
+    agg_of = np.repeat(ids.astype(np.int64), sizes)[member_index]
+    radii = radii[member_index]
+    offsets = offsets[member_index]
     entries = []
     for k, (tk, mem) in enumerate(zip(frames.times, frames.members, strict=True)):
         p = write_polydata(mdir / f"members_{k:04d}.vtp", mem, verts=True,

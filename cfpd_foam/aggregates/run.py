@@ -292,6 +292,17 @@ def _scheme(cfg: TrackConfig, run: AggregateRun, rho_p: float) -> str:
     return "overdamped" if cfg.delta_t > AUTO_OVERDAMPED_X * tau else "exact"
 
 
+def tracked_members(ptr: np.ndarray, max_aggregates: int) -> np.ndarray:
+    """Member rows of the aggregates whose members are written at every output: all, or
+    at most ``max_aggregates`` (``output.maxTrackParticles``) evenly spaced ones, so that
+    the frames of 10^4 aggregates of 100 members do not fill the memory."""
+    na = ptr.shape[0] - 1
+    if na <= max_aggregates:
+        return np.arange(int(ptr[-1]))
+    pick = np.unique(np.linspace(0, na - 1, max(int(max_aggregates), 1)).astype(np.int64))
+    return np.concatenate([np.arange(ptr[k], ptr[k + 1]) for k in pick])
+
+
 def bounding_radii(ptr: np.ndarray, offsets: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(A,) [m] the radius max |b_i| + a_i of each aggregate's bounding sphere about its
     centre of mobility."""
@@ -324,16 +335,20 @@ def run_job(job: AggregateJob, folder: Path) -> dict[str, Any]:
     n_steps = int(round((cfg.end_time - t0) / cfg.delta_t))
     every = max(1, int(round(cfg.write_interval / cfg.delta_t)))
     frames = Frames()
-    frames.add(0, t0, st.x, st.q, members_lab(run, st))
+    mi = tracked_members(job.aggregates.ptr, cfg.output.max_track_particles)
+
+    def members() -> np.ndarray:
+        return members_lab(run, st)[mi]
+    frames.add(0, t0, st.x, st.q, members())
     wall = _time.perf_counter()
     k = 0
     for k in range(1, n_steps + 1):
         step(run, st, t0 + (k - 1) * cfg.delta_t)
         if k % every == 0 or k == n_steps:
-            frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members_lab(run, st))
+            frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members())
         if not np.any(st.fate == ACTIVE):
             if frames.steps[-1] != k:
-                frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members_lab(run, st))
+                frames.add(k, t0 + k * cfg.delta_t, st.x, st.q, members())
             break
     wall = _time.perf_counter() - wall
     names = list(job.case.mesh.patch_names)
@@ -344,6 +359,7 @@ def run_job(job: AggregateJob, folder: Path) -> dict[str, Any]:
                                       "max": int(job.aggregates.sizes.max())}},
         "injection": job.injection,
         "steps": int(k), "time": float(t0 + k * cfg.delta_t),
+        "members_written": int(mi.size),
         "engine": {"rejected_steps": run.counters.rejected_steps,
                    "mirrored": run.counters.mirrored,
                    "member_beyond_wall": run.counters.member_beyond_wall},
@@ -358,7 +374,8 @@ def run_job(job: AggregateJob, folder: Path) -> dict[str, Any]:
     write_outputs(folder, frames, ids=st.id, fate=st.fate, patch=st.patch,
                   t_fate=np.where(np.isfinite(st.t_fate), st.t_fate, np.nan),
                   ptr=job.aggregates.ptr, radii=job.aggregates.radii,
-                  offsets=run.body.offsets, patch_names=names, settings=summary["settings"])
+                  offsets=run.body.offsets, member_index=mi, patch_names=names,
+                  settings=summary["settings"])
     write_summary(folder / "summary.json", summary)
     return summary
 
