@@ -37,7 +37,7 @@ import numpy as np
 
 from ..config import TrackConfig, load_config
 from ..inject import inject_box, inject_patch, inject_positions, read_positions
-from ..mesh import centroid_tree
+from ..mesh import WallListError, centroid_tree
 from ..particles import ACTIVE, DEPOSIT, DEPOSITED, ESCAPED, FATE_NAMES, INVALID
 from ..patches import contact_mask, patch_fluxes, patch_interactions
 from ..rng import seed_streams
@@ -195,16 +195,26 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
     action, _en, _et = patch_interactions(cfg.patches, mesh.patch_names, mesh.patch_types,
                                           patch_fluxes(mesh, case.U_vert))
     n = cfg.n_particles
-    agg = build_aggregates(case_dir, shape, n, cfg.seed)
+    try:
+        agg = build_aggregates(case_dir, shape, n, cfg.seed)
+    except RuntimeError as exc:        # a fractal that cannot be grown with these D_f, k_f
+        raise ConfigError(f"{case_dir / AGGREGATE_PROPERTIES}: {exc}") from None
     body = body_mobility(agg, cfg.fluid.mu)
     reach_b = bounding_radii(agg.ptr, body.offsets, agg.radii)
     a_max = float(agg.radii.max())
     # wall lists: deposit walls within reach of a member; injection: bounding radius
     h_mean = float(np.cbrt(mesh.volume.mean()))
     dep_mask = action == DEPOSIT
-    wall_ptr, wall_idx = case.wall_lists(dep_mask, a_max + 0.25 * h_mean)
     b_max = float(reach_b.max())
-    inj_ptr, inj_idx = case.wall_lists(contact_mask(action), b_max)
+    try:
+        wall_ptr, wall_idx = case.wall_lists(dep_mask, a_max + 0.25 * h_mean)
+        inj_ptr, inj_idx = case.wall_lists(contact_mask(action), b_max)
+        centre_ptr, centre_idx = case.wall_lists(dep_mask, b_max)
+    except WallListError as exc:
+        raise ConfigError(
+            f"{case_dir / AGGREGATE_PROPERTIES}: aggregates of bounding radius {b_max:.3g} m "
+            f"are too large for this mesh ({exc}). Expected aggregates well below the "
+            "smallest channel width; check the radii (metres).") from None
     rng = np.random.default_rng(cfg.seed)
     tree = centroid_tree(mesh)
 
@@ -234,7 +244,6 @@ def prepare(case_dir: str | Path, overrides: dict[str, Any] | None = None,
         cell=np.ascontiguousarray(res.cell[: na], np.int64),
         rng=seed_streams(cfg.seed, ids), fate=np.zeros(na, np.int8),
         patch=np.full(na, -1, np.int32), t_fate=np.full(na, np.nan), id=ids)
-    centre_ptr, centre_idx = case.wall_lists(dep_mask, b_max)
     rho_p = float(cfg.particle.density.value)
     weight, moment = buoyant_loads(agg.ptr, body.offsets, agg.radii, rho_p, cfg.fluid.rho)
     kT = K_BOLTZMANN * cfg.temperature if cfg.model == "brownian" else 0.0
