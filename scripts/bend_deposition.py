@@ -2,6 +2,8 @@
 
     .venv/bin/python scripts/bend_deposition.py [--case foam_cases/bend] [--n 2000]
         [--stk 0.05 0.1 ... 1.5] [--dt 3e-6] [--stokes-drag] [--out bench_out/bend]
+    .venv/bin/python scripts/bend_deposition.py --levels CASE1 CASE2 CASE3 ... [--n 1000]
+        [--stk 0.005 0.05 ... 1.0] [--out bench_out/bend]
 
 Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a (Pui, Romay-Novas & Liu 1987; see
 ``cfpd_foam.validation.bend``).  For each Stk the particle diameter is chosen (density
@@ -11,6 +13,13 @@ With --stokes-drag each Stk is run again with Stokes drag (Schiller-Naumann off)
 what the correction changes.  Writes <out>.csv, <out>.json and <out>.png (matplotlib) and
 prints the table, with the largest particle Reynolds number of each run (the runs with
 Re_p > 1 are the ones that needed the correction).
+
+With --levels (the mesh convergence): the same particles (seed, n, Stk, dt) on each of the
+given solved cases (the bend at several mesh sizes h, coarse to fine), with Schiller-Naumann
+drag; writes <out>_levels.csv, .json, .md (the table of the bend's README: each level's
+h, size and checkMesh quality, and eta +- its binomial standard error at each Stk) and
+.png (eta against h).  The default Stk list there starts at 0.005, a near-tracer whose
+deposition is the mesh's spurious part (physically ~0).
 """
 
 from __future__ import annotations
@@ -25,8 +34,10 @@ import numpy as np
 
 from cfpd_foam.foam import load_case
 from cfpd_foam.validation.bend import deposition_run, pui_laminar, pui_turbulent
+from cfpd_foam.validation.meshlevels import checkmesh_quality, level_size
 
 STK_DEFAULT = [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5]
+STK_LEVELS = [0.005, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0]
 COLUMNS = ["Stk", "diameter_m", "Cc", "eta_bend", "eta_std", "eta_stokes_drag",
            "eta_pui_laminar", "eta_pui_turbulent", "Re_p_max", "Re_p_p99",
            "needs_schiller_naumann", "deposited_legs", "escaped", "active", "wall_s"]
@@ -63,12 +74,101 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def levels_table(levels: list[dict], stks: list[float]) -> str:
+    """Markdown table: one row per mesh level (h, tets, checkMesh quality, U of the vertex
+    field), eta +- one binomial standard error at each Stk; a last row with Pui's fit."""
+    head = ("| h [m] | tets | points | max non-orth. (mean) [deg] | max skewness | "
+            "max aspect ratio | U [m/s] | "
+            + " | ".join(f"Stk {s:g}" for s in stks) + " |")
+    lines = [head, "|" + "---|" * (7 + len(stks))]
+    for lv in levels:
+        q = lv["quality"]
+        cells = " | ".join(f"{r['eta_bend']:.3f} ± {r['eta_std']:.3f}" for r in lv["runs"])
+        lines.append(f"| {lv['h_m']:.3g} | {q['cells']:,} | {q['points']:,} | "
+                     f"{q['max_non_orth_deg']:.1f} ({q['mean_non_orth_deg']:.1f}) | "
+                     f"{q['max_skewness']:.2f} | {q['max_aspect_ratio']:.1f} | "
+                     f"{lv['runs'][0]['U_mean_m_s']:.3f} | {cells} |")
+    lines.append("| Pui et al. laminar fit | | | | | | | "
+                 + " | ".join(f"{float(pui_laminar(s)):.3f}" for s in stks) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_levels(levels: list[dict], stks: list[float], path: Path, title: str) -> None:
+    """eta against the mesh size h, one line per Stk (2 s.e. bars); writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    h = np.array([lv["h_m"] for lv in levels]) * 1e3
+    for j, s in enumerate(stks):
+        eta = [lv["runs"][j]["eta_bend"] for lv in levels]
+        err = [2 * lv["runs"][j]["eta_std"] for lv in levels]
+        ax.errorbar(h, eta, yerr=err, fmt="o-", color=f"C{j}", capsize=3, label=f"Stk {s:g}")
+        ax.axhline(float(pui_laminar(s)), color=f"C{j}", ls=":", lw=1)
+    ax.set_xlabel("mesh size h [mm] (a = 1 mm)")
+    ax.set_ylabel("deposition efficiency in the bend")
+    ax.set_xlim(0, 1.1 * h.max())
+    ax.set_ylim(0, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title + "\n(dotted: Pui et al. laminar fit at the same Stk)", fontsize=8)
+    ax.legend(fontsize=7, loc="center right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run_levels(a: argparse.Namespace) -> int:
+    """The mesh convergence (--levels): every Stk on every level; writes <out>_levels.*."""
+    stks = a.stk if a.stk is not None else STK_LEVELS
+    levels = []
+    for case in a.levels:
+        quality = checkmesh_quality(case).as_dict()
+        h = level_size(case, "h")
+        lc = load_case(case)
+        runs = []
+        for stk in stks:
+            t0 = time.perf_counter()
+            r = deposition_run(case, lc, stk, a.n, dt=a.dt, end=a.end)
+            r["wall_s"] = time.perf_counter() - t0
+            runs.append(r)
+            print(f"{case} (h = {h:g} m): Stk {stk:5.3g}: eta = {r['eta_bend']:.4f} +- "
+                  f"{r['eta_std']:.4f}, counts {r['counts']}, {r['wall_s']:.1f} s", flush=True)
+        levels.append({"case": str(case), "h_m": h, "quality": quality, "runs": runs})
+    out = a.out.with_name(a.out.name + "_levels")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_suffix(".csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "h_m", "cells", "max_non_orth_deg", "max_skewness",
+                    "max_aspect_ratio", *COLUMNS[:-1]])
+        for lv in levels:
+            q = lv["quality"]
+            for r in lv["runs"]:
+                w.writerow([lv["case"], lv["h_m"], q["cells"], q["max_non_orth_deg"],
+                            q["max_skewness"], q["max_aspect_ratio"],
+                            *[r.get(k) for k in COLUMNS[:-1]]])
+    meta = {"n_per_stk": a.n, "dt_s": a.dt, "end_s": a.end, "stk": stks,
+            "stokes_definition": "Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a",
+            "levels": levels}
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    table = levels_table(levels, stks)
+    out.with_suffix(".md").write_text(table)
+    plot_levels(levels, stks, out.with_suffix(".png"),
+                f"90-degree bend, mesh convergence, {a.n} particles per point, dt = {a.dt} s")
+    print(table)
+    print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--case", type=Path, default=Path("foam_cases/bend"))
     ap.add_argument("--n", type=int, default=2000, help="particles per Stokes number")
-    ap.add_argument("--stk", type=float, nargs="+", default=STK_DEFAULT)
+    ap.add_argument("--stk", type=float, nargs="+", default=None,
+                    help=f"Stokes numbers (default {STK_DEFAULT}; with --levels "
+                    f"{STK_LEVELS})")
     ap.add_argument("--dt", type=float, default=3e-6,
                     help="particle time step [s] (eta at Stk 0.1: 0.307, 0.278, 0.272 at "
                     "dt = 1e-5, 3e-6, 1e-6 on the coarse mesh)")
@@ -77,10 +177,16 @@ def main(argv=None) -> int:
                     help="also run each Stk with Stokes drag (Schiller-Naumann off)")
     ap.add_argument("--out", type=Path, default=Path("bench_out/bend"),
                     help="output path without suffix (.csv, .json, .png)")
+    ap.add_argument("--levels", type=Path, nargs="+", default=None, metavar="CASE",
+                    help="mesh convergence: solved bend cases at several mesh sizes")
     a = ap.parse_args(argv)
+    if a.n < 1 or a.dt <= 0 or a.end <= 0:
+        ap.error("--n, --dt and --end must be positive")
+    if a.levels:
+        return run_levels(a)
     lc = load_case(a.case)
     rows = []
-    for stk in a.stk:
+    for stk in a.stk if a.stk is not None else STK_DEFAULT:
         t0 = time.perf_counter()
         r = deposition_run(a.case, lc, stk, a.n, dt=a.dt, end=a.end)
         r["wall_s"] = time.perf_counter() - t0

@@ -3,6 +3,8 @@
     .venv/bin/python scripts/collector_efficiency.py [--case foam_cases/collector]
         [--n 2000] [--d 0.01 0.03 ... 10] [--dt 0.1] [--hamaker 1e-20] [--no-vdw]
         [--out bench_out/collector]
+    .venv/bin/python scripts/collector_efficiency.py --levels CASE1 CASE2 CASE3 ... [--n 2000]
+        [--d ...] [--out bench_out/collector]
 
 eta = I / (pi a_c^2 U C0) (Yao et al. 1971; Tufenkji & Elimelech 2004): n Brownian
 particles per size (density 1050 kg/m^3, water at 293.15 K) injected flux-weighted on the
@@ -13,6 +15,12 @@ double layer) and again without surface forces (skipped with --no-vdw).  Beside:
 eta_D + eta_I + eta_G = 4.04 A_s^(1/3) Pe^(-2/3) + 1.5 A_s N_R^2 + v_s/U and the
 Tufenkji-Elimelech (2004) correlation (``cfpd_foam.validation.collector``).  Writes
 <out>.csv, <out>.json and <out>.png and prints the table with 95 % Wilson intervals.
+
+With --levels (the mesh convergence): the same particles (seed, n, sizes, dt) on each of
+the given solved cells (coarse to fine), with van der Waals (without surface forces if
+--no-vdw is given); writes <out>_levels.csv, .json, .md (the table of the
+collector's README: each level's hs, size and checkMesh quality, and eta with its 95 %
+interval at each size, beside the classical sum and TE) and .png (eta against d_p per level).
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from cfpd_foam.validation.collector import (
     efficiency_run,
     theory,
 )
+from cfpd_foam.validation.meshlevels import checkmesh_quality, level_size
 
 D_DEFAULT_UM = [0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 10.0]
 COLUMNS = ["diameter_m", "N_Pe", "N_R", "N_G", "eta", "eta_lo95", "eta_hi95", "deposited",
@@ -81,6 +90,102 @@ def plot(rows: list[dict], geo, args, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def levels_table(levels: list[dict]) -> str:
+    """Markdown tables: the levels (hs, size, checkMesh quality), then eta (95 % Wilson
+    interval) at each size on each level beside the classical sum and TE."""
+    lines = ["| level | hs [um] | tets | points | max non-orth. (mean) [deg] | max skewness "
+             "| max aspect ratio |", "|---|---|---|---|---|---|---|"]
+    for k, lv in enumerate(levels):
+        q = lv["quality"]
+        lines.append(f"| {k} ({lv['case']}) | {lv['hs_m'] * 1e6:.2f} | {q['cells']:,} | "
+                     f"{q['points']:,} | {q['max_non_orth_deg']:.1f} "
+                     f"({q['mean_non_orth_deg']:.1f}) | {q['max_skewness']:.2f} | "
+                     f"{q['max_aspect_ratio']:.1f} |")
+    lines += ["", "| d_p [um] | " + " | ".join(f"hs = {lv['hs_m'] * 1e6:.2f} um"
+                                               for lv in levels)
+              + " | classical sum | TE |", "|" + "---|" * (3 + len(levels))]
+    for j, r0 in enumerate(levels[0]["runs"]):
+        cells = " | ".join(f"{lv['runs'][j]['eta']:.3f} ({lv['runs'][j]['eta_lo95']:.3f}–"
+                           f"{lv['runs'][j]['eta_hi95']:.3f})" for lv in levels)
+        lines.append(f"| {r0['diameter_m'] * 1e6:g} | {cells} | {r0['eta_classical']:.3g} | "
+                     f"{r0['eta_0_TE']:.3g} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_levels(a: argparse.Namespace) -> int:
+    """The mesh convergence (--levels): every size on every level; writes <out>_levels.*."""
+    hamaker = 0.0 if a.no_vdw else a.hamaker
+    levels = []
+    for case in a.levels:
+        quality = checkmesh_quality(case).as_dict()
+        hs = level_size(case, "hs")
+        lc = load_case(case)
+        runs = []
+        for d_um in a.d:
+            t0 = time.perf_counter()
+            r = efficiency_run(case, lc, d_um * 1e-6, a.n, seed=a.seed, rho_p=a.density,
+                               dt=a.dt, end=a.end, hamaker=hamaker)
+            r["wall_s"] = time.perf_counter() - t0
+            runs.append(r)
+            print(f"{case} (hs = {hs:g} m): d = {d_um:6.3g} um: eta = {r['eta']:.4g} "
+                  f"[{r['eta_lo95']:.4g}, {r['eta_hi95']:.4g}], classical "
+                  f"{r['eta_classical']:.4g}; {r['counts']}, {r['wall_s']:.1f} s", flush=True)
+        levels.append({"case": str(case), "hs_m": hs, "quality": quality, "runs": runs})
+    out = a.out.with_name(a.out.name + "_levels")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    keys = [k for k in COLUMNS if not k.startswith("eta_no_vdw")]
+    with open(out.with_suffix(".csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "hs_m", "cells", "max_non_orth_deg", "max_skewness",
+                    "max_aspect_ratio", *keys])
+        for lv in levels:
+            q = lv["quality"]
+            for r in lv["runs"]:
+                w.writerow([lv["case"], lv["hs_m"], q["cells"], q["max_non_orth_deg"],
+                            q["max_skewness"], q["max_aspect_ratio"], *[r.get(k) for k in keys]])
+    meta = {"n_per_size": a.n, "dt_s": a.dt, "end_s": a.end, "hamaker_J": hamaker,
+            "density_kg_m3": a.density, "seed": a.seed, "levels": levels}
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    table = levels_table(levels)
+    out.with_suffix(".md").write_text(table)
+    plot_levels(levels, a, out.with_suffix(".png"))
+    print(table)
+    print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
+    return 0
+
+
+def plot_levels(levels: list[dict], a: argparse.Namespace, path: Path) -> None:
+    """eta against d_p, one series per level, with the classical sum; writes a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.6, 4.6))
+    r0 = levels[0]["runs"]
+    dp = np.array([r["diameter_m"] for r in r0]) * 1e6
+    ax.plot(dp, [r["eta_classical"] for r in r0], "k-", label="classical sum")
+    ax.plot(dp, [r["eta_0_TE"] for r in r0], "C3--", label="Tufenkji & Elimelech 2004")
+    for k, lv in enumerate(levels):
+        eta = np.array([r["eta"] for r in lv["runs"]])
+        err = np.array([[r["eta"] - r["eta_lo95"], r["eta_hi95"] - r["eta"]]
+                        for r in lv["runs"]]).T
+        ax.errorbar(dp * 1.04**k, np.maximum(eta, 1e-5), yerr=err, fmt="o", color=f"C{k}",
+                    capsize=2, label=f"hs = {lv['hs_m'] * 1e6:.2f} um "
+                    f"({lv['quality']['cells']:,} tets)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"particle diameter $d_p$ [$\mu$m]")
+    ax.set_ylabel(r"single-collector efficiency $\eta$")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(f"Happel cell, mesh convergence, {a.n} particles per point, dt = {a.dt} s",
+                 fontsize=8)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -97,9 +202,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path("bench_out/collector"),
                     help="output path without suffix (.csv, .json, .png)")
+    ap.add_argument("--levels", type=Path, nargs="+", default=None, metavar="CASE",
+                    help="mesh convergence: solved collector cells at several mesh sizes")
     a = ap.parse_args(argv)
     if a.n < 1 or a.dt <= 0 or a.end <= 0 or a.hamaker <= 0:
         ap.error("--n, --dt, --end and --hamaker must be positive")
+    if a.levels:
+        return run_levels(a)
     lc = load_case(a.case)
     geo = cell_geometry(a.case, lc)
     rows = []
