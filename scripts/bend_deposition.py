@@ -136,7 +136,39 @@ def run_levels(a: argparse.Namespace) -> int:
             print(f"{case} (h = {h:g} m): Stk {stk:5.3g}: eta = {r['eta_bend']:.4f} +- "
                   f"{r['eta_std']:.4f}, counts {r['counts']}, {r['wall_s']:.1f} s", flush=True)
         levels.append({"case": str(case), "h_m": h, "quality": quality, "runs": runs})
-    out = a.out.with_name(a.out.name + "_levels")
+    meta = {"n_per_stk": a.n, "dt_s": a.dt, "end_s": a.end, "stk": stks,
+            "stokes_definition": "Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a",
+            "levels": levels}
+    write_levels(meta, a.out)
+    return 0
+
+
+def merge_levels(paths: list[Path], out: Path) -> int:
+    """--merge: one table from the <out>_levels.json files of separate --levels runs (the
+    same n, dt and Stk list; levels sorted coarse to fine)."""
+    metas = []
+    for path in paths:
+        try:
+            metas.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"{path}: cannot read a --levels JSON file ({exc})") from None
+    for path, m in zip(paths, metas, strict=True):
+        for key in ("n_per_stk", "dt_s", "end_s", "stk"):
+            if m.get(key) != metas[0].get(key):
+                raise SystemExit(f"{path}: '{key}' = {m.get(key)!r} differs from "
+                                 f"{paths[0]}'s {metas[0].get(key)!r}: merge only runs made "
+                                 "with the same --n, --dt, --end and --stk")
+    meta = dict(metas[0])
+    meta["levels"] = sorted((lv for m in metas for lv in m["levels"]),
+                            key=lambda lv: -lv["h_m"])
+    write_levels(meta, out)
+    return 0
+
+
+def write_levels(meta: dict, out_base: Path) -> None:
+    """<out>_levels.csv, .json, .md and .png of a convergence study (meta as run_levels)."""
+    levels, stks = meta["levels"], meta["stk"]
+    out = out_base.with_name(out_base.name + "_levels")
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out.with_suffix(".csv"), "w", newline="") as f:
         w = csv.writer(f)
@@ -148,17 +180,14 @@ def run_levels(a: argparse.Namespace) -> int:
                 w.writerow([lv["case"], lv["h_m"], q["cells"], q["max_non_orth_deg"],
                             q["max_skewness"], q["max_aspect_ratio"],
                             *[r.get(k) for k in COLUMNS[:-1]]])
-    meta = {"n_per_stk": a.n, "dt_s": a.dt, "end_s": a.end, "stk": stks,
-            "stokes_definition": "Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a",
-            "levels": levels}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels, stks)
     out.with_suffix(".md").write_text(table)
     plot_levels(levels, stks, out.with_suffix(".png"),
-                f"90-degree bend, mesh convergence, {a.n} particles per point, dt = {a.dt} s")
+                f"90-degree bend, mesh convergence, {meta['n_per_stk']} particles per point, "
+                f"dt = {meta['dt_s']} s")
     print(table)
     print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
-    return 0
 
 
 def main(argv=None) -> int:
@@ -179,9 +208,14 @@ def main(argv=None) -> int:
                     help="output path without suffix (.csv, .json, .png)")
     ap.add_argument("--levels", type=Path, nargs="+", default=None, metavar="CASE",
                     help="mesh convergence: solved bend cases at several mesh sizes")
+    ap.add_argument("--merge", type=Path, nargs="+", default=None, metavar="JSON",
+                    help="build the --levels table from the <out>_levels.json files of "
+                    "separate --levels runs (written to <out>_levels.*)")
     a = ap.parse_args(argv)
     if a.n < 1 or a.dt <= 0 or a.end <= 0:
         ap.error("--n, --dt and --end must be positive")
+    if a.merge:
+        return merge_levels(a.merge, a.out)
     if a.levels:
         return run_levels(a)
     lc = load_case(a.case)

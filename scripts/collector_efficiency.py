@@ -109,6 +109,12 @@ def levels_table(levels: list[dict]) -> str:
                            f"{lv['runs'][j]['eta_hi95']:.3f})" for lv in levels)
         lines.append(f"| {r0['diameter_m'] * 1e6:g} | {cells} | {r0['eta_classical']:.3g} | "
                      f"{r0['eta_0_TE']:.3g} |")
+    for j, r0 in enumerate(levels[0]["interception"]):
+        cells = " | ".join(f"{lv['interception'][j]['eta']:.3f} "
+                           f"({lv['interception'][j]['eta_lo95']:.3f}–"
+                           f"{lv['interception'][j]['eta_hi95']:.3f})" for lv in levels)
+        lines.append(f"| {r0['diameter_m'] * 1e6:g}, interception only | {cells} | "
+                     f"{r0['eta_I']:.2g} (Happel) | |")
     return "\n".join(lines) + "\n"
 
 
@@ -130,8 +136,53 @@ def run_levels(a: argparse.Namespace) -> int:
             print(f"{case} (hs = {hs:g} m): d = {d_um:6.3g} um: eta = {r['eta']:.4g} "
                   f"[{r['eta_lo95']:.4g}, {r['eta_hi95']:.4g}], classical "
                   f"{r['eta_classical']:.4g}; {r['counts']}, {r['wall_s']:.1f} s", flush=True)
-        levels.append({"case": str(case), "hs_m": hs, "quality": quality, "runs": runs})
-    out = a.out.with_name(a.out.name + "_levels")
+        # interception alone (no Brownian force, no gravity, no surface forces): the mesh's
+        # spurious part, against Happel's 1.5 A_s N_R^2
+        icpt = []
+        for d_um in a.interception:
+            r = efficiency_run(case, lc, d_um * 1e-6, a.n, seed=a.seed, rho_p=a.density,
+                               dt=a.dt, end=a.end, brownian=False, gravity=False)
+            icpt.append(r)
+            print(f"{case}: d = {d_um:6.3g} um, interception only: eta = {r['eta']:.4g} "
+                  f"[{r['eta_lo95']:.4g}, {r['eta_hi95']:.4g}], Happel {r['eta_I']:.3g}; "
+                  f"{r['counts']}", flush=True)
+        levels.append({"case": str(case), "hs_m": hs, "quality": quality, "runs": runs,
+                       "interception": icpt})
+    meta = {"n_per_size": a.n, "dt_s": a.dt, "end_s": a.end, "hamaker_J": hamaker,
+            "density_kg_m3": a.density, "seed": a.seed, "d_um": a.d,
+            "interception_d_um": a.interception, "levels": levels}
+    write_levels(meta, a.out)
+    return 0
+
+
+def merge_levels(paths: list[Path], out: Path) -> int:
+    """--merge: one table from the <out>_levels.json files of separate --levels runs (the
+    same particles and sizes; levels sorted coarse to fine)."""
+    metas = []
+    for path in paths:
+        try:
+            metas.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"{path}: cannot read a --levels JSON file ({exc})") from None
+    keys = ("n_per_size", "dt_s", "end_s", "hamaker_J", "density_kg_m3", "seed", "d_um",
+            "interception_d_um")
+    for path, m in zip(paths, metas, strict=True):
+        for key in keys:
+            if m.get(key) != metas[0].get(key):
+                raise SystemExit(f"{path}: '{key}' = {m.get(key)!r} differs from "
+                                 f"{paths[0]}'s {metas[0].get(key)!r}: merge only runs made "
+                                 "with the same particles and sizes")
+    meta = dict(metas[0])
+    meta["levels"] = sorted((lv for m in metas for lv in m["levels"]),
+                            key=lambda lv: -lv["hs_m"])
+    write_levels(meta, out)
+    return 0
+
+
+def write_levels(meta: dict, out_base: Path) -> None:
+    """<out>_levels.csv, .json, .md and .png of a convergence study (meta as run_levels)."""
+    levels = meta["levels"]
+    out = out_base.with_name(out_base.name + "_levels")
     out.parent.mkdir(parents=True, exist_ok=True)
     keys = [k for k in COLUMNS if not k.startswith("eta_no_vdw")]
     with open(out.with_suffix(".csv"), "w", newline="") as f:
@@ -143,18 +194,15 @@ def run_levels(a: argparse.Namespace) -> int:
             for r in lv["runs"]:
                 w.writerow([lv["case"], lv["hs_m"], q["cells"], q["max_non_orth_deg"],
                             q["max_skewness"], q["max_aspect_ratio"], *[r.get(k) for k in keys]])
-    meta = {"n_per_size": a.n, "dt_s": a.dt, "end_s": a.end, "hamaker_J": hamaker,
-            "density_kg_m3": a.density, "seed": a.seed, "levels": levels}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels)
     out.with_suffix(".md").write_text(table)
-    plot_levels(levels, a, out.with_suffix(".png"))
+    plot_levels(levels, meta, out.with_suffix(".png"))
     print(table)
     print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
-    return 0
 
 
-def plot_levels(levels: list[dict], a: argparse.Namespace, path: Path) -> None:
+def plot_levels(levels: list[dict], meta: dict, path: Path) -> None:
     """eta against d_p, one series per level, with the classical sum; writes a PNG."""
     import matplotlib
 
@@ -178,8 +226,8 @@ def plot_levels(levels: list[dict], a: argparse.Namespace, path: Path) -> None:
     ax.set_xlabel(r"particle diameter $d_p$ [$\mu$m]")
     ax.set_ylabel(r"single-collector efficiency $\eta$")
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title(f"Happel cell, mesh convergence, {a.n} particles per point, dt = {a.dt} s",
-                 fontsize=8)
+    ax.set_title(f"Happel cell, mesh convergence, {meta['n_per_size']} particles per point, "
+                 f"dt = {meta['dt_s']} s", fontsize=8)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -204,9 +252,17 @@ def main(argv=None) -> int:
                     help="output path without suffix (.csv, .json, .png)")
     ap.add_argument("--levels", type=Path, nargs="+", default=None, metavar="CASE",
                     help="mesh convergence: solved collector cells at several mesh sizes")
+    ap.add_argument("--interception", type=float, nargs="*", default=[1.0], metavar="D_UM",
+                    help="with --levels: sizes [um] also run without Brownian force, gravity "
+                    "and surface forces (interception alone: the mesh's spurious part)")
+    ap.add_argument("--merge", type=Path, nargs="+", default=None, metavar="JSON",
+                    help="build the --levels table from the <out>_levels.json files of "
+                    "separate --levels runs (written to <out>_levels.*)")
     a = ap.parse_args(argv)
     if a.n < 1 or a.dt <= 0 or a.end <= 0 or a.hamaker <= 0:
         ap.error("--n, --dt, --end and --hamaker must be positive")
+    if a.merge:
+        return merge_levels(a.merge, a.out)
     if a.levels:
         return run_levels(a)
     lc = load_case(a.case)

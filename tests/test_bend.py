@@ -63,3 +63,43 @@ def test_deposition_rises_with_stokes_number(bend_ci_case):
         assert 0.0 <= r["eta_bend"] <= 1.0
         etas.append(r["eta_bend"])
     assert np.all(np.diff(etas) > 5 * 0.025)
+
+
+def _script(name):
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_mesh_levels_table(bend_ci_case, tmp_path):
+    """scripts/bend_deposition.py --levels (the README's convergence table): the CI mesh as
+    one level (40 particles at one Stk), then --merge of that level's JSON twice; the
+    checkMesh figures of each level and one eta per level and Stk."""
+    import json
+
+    from cfpd_foam.validation.meshlevels import checkmesh_quality
+
+    q = checkmesh_quality(bend_ci_case)
+    lc = load_case(bend_ci_case)
+    assert q.cells == lc.mesh.n_tets and q.points == lc.mesh.points.shape[0]
+    # measured at -res ci: 67.4 deg, 0.77; checkMesh's limits are 70 deg (severe) and 4
+    assert 0 < q.mean_non_orth_deg < q.max_non_orth_deg < 80 and 0 < q.max_skewness < 4
+    assert q.max_aspect_ratio > 1
+    script = _script("bend_deposition")
+    assert script.main(["--levels", str(bend_ci_case), "--n", "40", "--stk", "0.5",
+                        "--out", str(tmp_path / "one")]) == 0
+    one = tmp_path / "one_levels.json"
+    assert script.main(["--merge", str(one), str(one), "--out", str(tmp_path / "two")]) == 0
+    meta = json.loads((tmp_path / "two_levels.json").read_text())
+    assert [lv["quality"]["cells"] for lv in meta["levels"]] == [q.cells] * 2
+    assert [lv["h_m"] for lv in meta["levels"]] == [2.5e-4] * 2
+    e = [lv["runs"][0]["eta_bend"] for lv in meta["levels"]]
+    assert e[0] == e[1] and 0 < e[0] <= 1
+    table = (tmp_path / "two_levels.md").read_text().splitlines()
+    assert len(table) == 2 + 2 + 1 and f"{q.cells:,}" in table[2]
+    assert (tmp_path / "two_levels.png").stat().st_size > 0

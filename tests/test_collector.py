@@ -145,3 +145,38 @@ def test_collector_efficiency_fates_and_trends(collector_ci_case):
     se = math.hypot(*(math.sqrt(x["deposited"] * (1 - x["deposited"] / x["n"])) / x["n"]
                       * x["flux_scale"] for x in (r, ri)))
     assert r["eta"] - ri["eta"] == pytest.approx(r["eta_G"], abs=3 * se + 0.02)
+
+
+@pytest.mark.slow
+def test_mesh_levels_table(collector_ci_case, tmp_path):
+    """scripts/collector_efficiency.py --levels (the README's convergence table): the CI
+    cell as one level (30 particles at one size and an interception-only run), then --merge
+    of that level's JSON twice; each level's checkMesh figures and eta."""
+    import importlib.util
+    import json
+
+    from conftest import ROOT
+
+    from cfpd_foam.foam import load_case
+    from cfpd_foam.validation.meshlevels import checkmesh_quality
+
+    q = checkmesh_quality(collector_ci_case)
+    lc = load_case(collector_ci_case)
+    assert q.cells == lc.mesh.n_tets and q.points == lc.mesh.points.shape[0]
+    # measured at -res ci: 56.7 deg, 0.85, 7.9
+    assert 0 < q.mean_non_orth_deg < q.max_non_orth_deg < 80 and 0 < q.max_skewness < 4
+    assert 1 < q.max_aspect_ratio < 20
+    spec = importlib.util.spec_from_file_location(
+        "collector_efficiency", ROOT / "scripts" / "collector_efficiency.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--levels", str(collector_ci_case), "--n", "30", "--d", "0.03",
+                     "--interception", "10", "--out", str(tmp_path / "one")]) == 0
+    one = str(tmp_path / "one_levels.json")
+    assert mod.main(["--merge", one, one, "--out", str(tmp_path / "coll")]) == 0
+    meta = json.loads((tmp_path / "coll_levels.json").read_text())
+    assert [lv["quality"]["cells"] for lv in meta["levels"]] == [q.cells] * 2
+    e = [(lv["runs"][0]["eta"], lv["interception"][0]["eta"]) for lv in meta["levels"]]
+    assert e[0] == e[1] and all(0 < x <= 1 for x in e[0])
+    table = (tmp_path / "coll_levels.md").read_text().splitlines()
+    assert len(table) == 2 + 2 + 1 + 2 + 2 and "interception only" in table[-1]

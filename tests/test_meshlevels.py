@@ -1,0 +1,47 @@
+"""validation.meshlevels: the figures of a checkMesh log and clear errors without one.
+
+The log below is an excerpt of OpenFOAM v1912's checkMesh on the bend (h = 1.6e-4 m);
+the end-to-end tests (test_bend, test_collector) parse the logs of freshly solved cases.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cfpd_foam.validation.meshlevels import checkmesh_quality, level_size
+
+LOG = """Mesh stats
+    points:           15545
+    faces:            159727
+    cells:            76121
+Checking geometry...
+    Max aspect ratio = 7.91931391893 OK.
+    Mesh non-orthogonality Max: 70.2352965656 average: 21.1614122865
+   *Number of severely non-orthogonal (> 70 degrees) faces: 1.
+    Max skewness = 0.932153944723 OK.
+Mesh OK.
+"""
+
+
+def test_checkmesh_figures(tmp_path):
+    (tmp_path / "log.checkMesh").write_text(LOG)
+    q = checkmesh_quality(tmp_path)
+    assert (q.cells, q.points, q.severe_non_orth_faces) == (76121, 15545, 1)
+    assert q.max_non_orth_deg == pytest.approx(70.2352965656)
+    assert q.mean_non_orth_deg == pytest.approx(21.1614122865)
+    assert q.max_skewness == pytest.approx(0.932153944723)
+    assert q.max_aspect_ratio == pytest.approx(7.91931391893)
+
+
+def test_missing_or_incomplete_logs_name_the_file(tmp_path):
+    with pytest.raises(ValueError, match=r"log\.checkMesh.*run .*Allrun"):
+        checkmesh_quality(tmp_path)
+    (tmp_path / "log.checkMesh").write_text(LOG.replace("Max skewness", "skew"))
+    with pytest.raises(ValueError, match=r"log\.checkMesh.*max_skewness"):
+        checkmesh_quality(tmp_path)
+    with pytest.raises(ValueError, match=r"log\.summary.*Allrun"):
+        level_size(tmp_path, "h")
+    (tmp_path / "log.summary").write_text("case=bend\nh=1.6e-4\n")
+    assert level_size(tmp_path, "h") == 1.6e-4
+    with pytest.raises(ValueError, match=r"log\.summary: no numeric entry 'hs'"):
+        level_size(tmp_path, "hs")
