@@ -93,11 +93,11 @@ def plot(rows: list[dict], geo, args, path: Path, title: str) -> None:
 def levels_table(levels: list[dict]) -> str:
     """Markdown tables: the levels (hs, size, checkMesh quality), then eta (95 % Wilson
     interval) at each size on each level beside the classical sum and TE."""
-    lines = ["| level | hs [um] | tets | points | max non-orth. (mean) [deg] | max skewness "
-             "| max aspect ratio |", "|---|---|---|---|---|---|---|"]
-    for k, lv in enumerate(levels):
+    lines = ["| hs [um] | tets | points | max non-orth. (mean) [deg] | max skewness "
+             "| max aspect ratio |", "|---|---|---|---|---|---|"]
+    for lv in levels:
         q = lv["quality"]
-        lines.append(f"| {k} ({lv['case']}) | {lv['hs_m'] * 1e6:.2f} | {q['cells']:,} | "
+        lines.append(f"| {lv['hs_m'] * 1e6:.2f} | {q['cells']:,} | "
                      f"{q['points']:,} | {q['max_non_orth_deg']:.1f} "
                      f"({q['mean_non_orth_deg']:.1f}) | {q['max_skewness']:.2f} | "
                      f"{q['max_aspect_ratio']:.1f} |")
