@@ -34,7 +34,11 @@ import numpy as np
 
 from cfpd_foam.foam import load_case
 from cfpd_foam.validation.bend import deposition_run, pui_laminar, pui_turbulent
-from cfpd_foam.validation.meshlevels import checkmesh_quality, level_size
+from cfpd_foam.validation.meshlevels import (
+    checkmesh_quality,
+    level_size,
+    merge_level_files,
+)
 
 STK_DEFAULT = [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5]
 STK_LEVELS = [0.005, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0]
@@ -146,21 +150,10 @@ def run_levels(a: argparse.Namespace) -> int:
 def merge_levels(paths: list[Path], out: Path) -> int:
     """--merge: one table from the <out>_levels.json files of separate --levels runs (the
     same n, dt and Stk list; levels sorted coarse to fine)."""
-    metas = []
-    for path in paths:
-        try:
-            metas.append(json.loads(Path(path).read_text()))
-        except (OSError, ValueError) as exc:
-            raise SystemExit(f"{path}: cannot read a --levels JSON file ({exc})") from None
-    for path, m in zip(paths, metas, strict=True):
-        for key in ("n_per_stk", "dt_s", "end_s", "stk"):
-            if m.get(key) != metas[0].get(key):
-                raise SystemExit(f"{path}: '{key}' = {m.get(key)!r} differs from "
-                                 f"{paths[0]}'s {metas[0].get(key)!r}: merge only runs made "
-                                 "with the same --n, --dt, --end and --stk")
-    meta = dict(metas[0])
-    meta["levels"] = sorted((lv for m in metas for lv in m["levels"]),
-                            key=lambda lv: -lv["h_m"])
+    try:
+        meta = merge_level_files(paths, ("n_per_stk", "dt_s", "end_s", "stk"), "h_m")
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     write_levels(meta, out)
     return 0
 

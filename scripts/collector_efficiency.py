@@ -40,7 +40,11 @@ from cfpd_foam.validation.collector import (
     efficiency_run,
     theory,
 )
-from cfpd_foam.validation.meshlevels import checkmesh_quality, level_size
+from cfpd_foam.validation.meshlevels import (
+    checkmesh_quality,
+    level_size,
+    merge_level_files,
+)
 
 D_DEFAULT_UM = [0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 10.0]
 COLUMNS = ["diameter_m", "N_Pe", "N_R", "N_G", "eta", "eta_lo95", "eta_hi95", "deposited",
@@ -158,23 +162,12 @@ def run_levels(a: argparse.Namespace) -> int:
 def merge_levels(paths: list[Path], out: Path) -> int:
     """--merge: one table from the <out>_levels.json files of separate --levels runs (the
     same particles and sizes; levels sorted coarse to fine)."""
-    metas = []
-    for path in paths:
-        try:
-            metas.append(json.loads(Path(path).read_text()))
-        except (OSError, ValueError) as exc:
-            raise SystemExit(f"{path}: cannot read a --levels JSON file ({exc})") from None
-    keys = ("n_per_size", "dt_s", "end_s", "hamaker_J", "density_kg_m3", "seed", "d_um",
-            "interception_d_um")
-    for path, m in zip(paths, metas, strict=True):
-        for key in keys:
-            if m.get(key) != metas[0].get(key):
-                raise SystemExit(f"{path}: '{key}' = {m.get(key)!r} differs from "
-                                 f"{paths[0]}'s {metas[0].get(key)!r}: merge only runs made "
-                                 "with the same particles and sizes")
-    meta = dict(metas[0])
-    meta["levels"] = sorted((lv for m in metas for lv in m["levels"]),
-                            key=lambda lv: -lv["hs_m"])
+    try:
+        same = ("n_per_size", "dt_s", "end_s", "hamaker_J", "density_kg_m3", "seed", "d_um",
+                "interception_d_um")
+        meta = merge_level_files(paths, same, "hs_m")
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     write_levels(meta, out)
     return 0
 

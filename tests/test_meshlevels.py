@@ -45,3 +45,21 @@ def test_missing_or_incomplete_logs_name_the_file(tmp_path):
     assert level_size(tmp_path, "h") == 1.6e-4
     with pytest.raises(ValueError, match=r"log\.summary: no numeric entry 'hs'"):
         level_size(tmp_path, "hs")
+
+
+def test_merge_level_files(tmp_path):
+    import json
+
+    from cfpd_foam.validation.meshlevels import merge_level_files
+
+    a, b, c = (tmp_path / f"{k}.json" for k in "abc")
+    a.write_text(json.dumps({"n": 10, "levels": [{"h_m": 1e-4}]}))
+    b.write_text(json.dumps({"n": 10, "levels": [{"h_m": 2e-4}, {"h_m": 1.5e-4}]}))
+    m = merge_level_files([a, b], ["n"], "h_m")
+    assert [lv["h_m"] for lv in m["levels"]] == [2e-4, 1.5e-4, 1e-4]     # coarse first
+    c.write_text(json.dumps({"n": 20, "levels": []}))
+    with pytest.raises(ValueError, match=r"c\.json: 'n' = 20 differs"):
+        merge_level_files([a, c], ["n"], "h_m")
+    c.write_text("{}")
+    with pytest.raises(ValueError, match=r"c\.json: not the JSON file of a --levels run"):
+        merge_level_files([a, c], ["n"], "h_m")

@@ -9,7 +9,9 @@ own summary) gives the mesh-size setting (``h`` for the bend, ``hs`` for the col
 
 from __future__ import annotations
 
+import json
 import re
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -88,3 +90,33 @@ def level_size(case: Path, key: str) -> float:
         raise ValueError(f"{Path(case) / 'log.summary'}: no numeric entry '{key}' (the mesh "
                          f"size); entries: {sorted(s)}. Is this the right kind of case?"
                          ) from None
+
+
+def merge_level_files(paths: Sequence[Path], same: Sequence[str], size_key: str) -> dict:
+    """One convergence study from the JSON files of separate ``--levels`` runs.
+
+    Each file is a dict with a "levels" list (each level a dict with the mesh size under
+    ``size_key`` [m]) and the run's settings; the entries named in ``same`` (particles per
+    point, time step, the list of Stk or sizes, ...) must agree between the files.  Returns
+    the first file's dict with the levels of all files, coarse (largest size) first.
+    Raises ValueError naming the file and the entry that does not fit.
+    """
+    metas = []
+    for path in paths:
+        try:
+            m = json.loads(Path(path).read_text())
+            if not isinstance(m, dict) or not isinstance(m.get("levels"), list):
+                raise ValueError("no 'levels' list")
+            metas.append(m)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: not the JSON file of a --levels run ({exc})") from None
+    for path, m in zip(paths, metas, strict=True):
+        for key in same:
+            if m.get(key) != metas[0].get(key):
+                raise ValueError(f"{path}: '{key}' = {m.get(key)!r} differs from {paths[0]}'s "
+                                 f"{metas[0].get(key)!r}: merge only runs made with the same "
+                                 "settings")
+    merged = dict(metas[0])
+    merged["levels"] = sorted((lv for m in metas for lv in m["levels"]),
+                              key=lambda lv: -float(lv[size_key]))
+    return merged
