@@ -97,6 +97,38 @@ def levels_table(levels: list[dict], stks: list[float]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def linear_in_h(levels: list[dict], j: int) -> dict:
+    """Weighted least-squares fit eta = eta0 + c h over the levels for the j-th Stk (weights
+    1 / s.e.^2): eta0 (the extrapolation to h -> 0) with its standard error, c [1/m] and
+    chi^2 (len(levels) - 2 degrees of freedom)."""
+    h = np.array([lv["h_m"] for lv in levels])
+    eta = np.array([lv["runs"][j]["eta_bend"] for lv in levels])
+    w = 1.0 / np.array([lv["runs"][j]["eta_std"] for lv in levels]) ** 2
+    A = np.column_stack([np.ones_like(h), h])
+    cov = np.linalg.inv(A.T @ (w[:, None] * A))
+    coef = cov @ A.T @ (w * eta)
+    return {"eta0": float(coef[0]), "eta0_std": float(np.sqrt(cov[0, 0])),
+            "slope_per_m": float(coef[1]), "chi2": float(np.sum(w * (eta - A @ coef) ** 2)),
+            "dof": len(levels) - 2}
+
+
+def fit_table(levels: list[dict], stks: list[float]) -> str:
+    """Markdown table of ``linear_in_h`` at each Stk (needs three levels or more), with
+    Pui et al.'s laminar fit at Stk and at Stk / 2."""
+    fits = [linear_in_h(levels, j) for j in range(len(stks))]
+    return "\n".join([
+        "| Stk | " + " | ".join(f"{s:g}" for s in stks) + " |",
+        "|---|" + "---|" * len(stks),
+        "| slope c [1/mm] | " + " | ".join(f"{f['slope_per_m'] * 1e-3:.2f}" for f in fits) + " |",
+        "| η₀ (h → 0) | " + " | ".join(f"{f['eta0']:.3f} ± {f['eta0_std']:.3f}" for f in fits)
+        + " |",
+        f"| χ² ({fits[0]['dof']} dof) | " + " | ".join(f"{f['chi2']:.1f}" for f in fits) + " |",
+        "| Pui laminar at Stk | " + " | ".join(f"{float(pui_laminar(s)):.3f}" for s in stks)
+        + " |",
+        "| Pui laminar at Stk/2 | "
+        + " | ".join(f"{float(pui_laminar(s / 2)):.3f}" for s in stks) + " |"]) + "\n"
+
+
 def plot_levels(levels: list[dict], stks: list[float], path: Path, title: str) -> None:
     """eta against the mesh size h, one line per Stk (2 s.e. bars); writes a PNG."""
     import matplotlib
@@ -175,6 +207,9 @@ def write_levels(meta: dict, out_base: Path) -> None:
                             *[r.get(k) for k in COLUMNS[:-1]]])
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels, stks)
+    if len(levels) >= 3:
+        table += ("\nLinear fit eta = eta0 + c h over the levels (weights 1/s.e.^2):\n\n"
+                  + fit_table(levels, stks))
     out.with_suffix(".md").write_text(table)
     plot_levels(levels, stks, out.with_suffix(".png"),
                 f"90-degree bend, mesh convergence, {meta['n_per_stk']} particles per point, "

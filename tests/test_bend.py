@@ -103,3 +103,16 @@ def test_mesh_levels_table(bend_ci_case, tmp_path):
     table = (tmp_path / "two_levels.md").read_text().splitlines()
     assert len(table) == 2 + 2 + 1 and f"{q.cells:,}" in table[2]
     assert (tmp_path / "two_levels.png").stat().st_size > 0
+
+
+def test_linear_in_h_extrapolation():
+    """The README's fit eta = eta0 + c h: exact on linear data, and its eta0 error is the
+    weighted least-squares one (equal errors s at h = 1, 2, 3: var(eta0) = s^2 sum h^2 /
+    (n sum h^2 - (sum h)^2) = 7 s^2 / 3)."""
+    script = _script("bend_deposition")
+    levels = [{"h_m": h, "runs": [{"eta_bend": 0.05 + 2.0 * h, "eta_std": 0.01}]}
+              for h in (3.0, 2.0, 1.0)]
+    f = script.linear_in_h(levels, 0)
+    assert f["eta0"] == pytest.approx(0.05) and f["slope_per_m"] == pytest.approx(2.0)
+    assert f["chi2"] == pytest.approx(0.0, abs=1e-12) and f["dof"] == 1
+    assert f["eta0_std"] == pytest.approx(0.01 * math.sqrt(7 / 3))
