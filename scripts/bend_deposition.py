@@ -113,7 +113,7 @@ def linear_in_h(levels: list[dict], j: int) -> dict:
 
 
 def fit_table(levels: list[dict], stks: list[float]) -> str:
-    """Markdown table of ``linear_in_h`` at each Stk (needs three levels or more), with
+    """Markdown table of ``linear_in_h`` at each Stk (needs three distinct h), with
     Pui et al.'s laminar fit at Stk and at Stk / 2."""
     fits = [linear_in_h(levels, j) for j in range(len(stks))]
     return "\n".join([
@@ -207,7 +207,7 @@ def write_levels(meta: dict, out_base: Path) -> None:
                             *[r.get(k) for k in COLUMNS[:-1]]])
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels, stks)
-    if len(levels) >= 3:
+    if len({lv['h_m'] for lv in levels}) >= 3:     # three distinct mesh sizes
         table += ("\nLinear fit eta = eta0 + c h over the levels (weights 1/s.e.^2):\n\n"
                   + fit_table(levels, stks))
     out.with_suffix(".md").write_text(table)
