@@ -393,8 +393,10 @@ SCHEMA: tuple[Entry, ...] = (
        "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation) with its "
        "drift kT dmu/dh; walls within the wall lists' reach of the particle",
        boolean, "hydro_wall_hindrance"),
-    _e("hydrodynamics.level", "FT", "", "FT (forces and torques); the FTS level (stresslets, "
-       "the ambient strain) is not available yet", word(("FT",)), "hydro_level"),
+    _e("hydrodynamics.level", "FT", "", "FT (forces and torques) | FTS (also the stresslets "
+       "of the rigid spheres: the ambient strain E from the interpolated grad(U) at each "
+       "particle disturbs the others; dense, Cholesky, up to 300 particles)",
+       word(("FT", "FTS")), "hydro_level"),
     _e("hydrodynamics.sqrtMethod", "auto", "", "Brownian factor B (B B^T = M): cholesky | "
        "lanczos (Krylov square root) | auto (Cholesky up to 150 particles)",
        word(("auto", "cholesky", "lanczos")), "hydro_sqrt_method"),
@@ -566,7 +568,7 @@ hydrodynamics               // many-body hydrodynamics, overdamped steps (lockst
     enabled     false;
     interactions true;      // RPY grand mobility of all particles (false: self only)
     wallHindrance false;    // self mobility near the nearest wall, with its drift
-    level       FT;
+    level       FT;         // FT | FTS (stresslets: the ambient strain acts)
     sqrtMethod  auto;       // auto | cholesky | lanczos
     lanczosTol  1e-6;
     lubrication false;      // near-field lubrication of close pairs (<= 1000 particles)

@@ -373,6 +373,13 @@ def run_hydro(cfg: cfgmod.TrackConfig, scheme: np.ndarray, kT: float,
             "lubrication: its step inverts the dense 6N x 6N grand mobility (O(N^3)), so at "
             f"most {HYDRO_MAX_LUBRICATION} are accepted. Reduce nParticles or set "
             "'hydrodynamics.lubrication off'.")
+    fts_max = HydroOptions().fts_max_n
+    if cfg.hydro_level == "FTS" and cfg.hydro_interactions and scheme.size > fts_max:
+        raise cfgmod.ConfigError(
+            f"{cfg.source}: entry 'hydrodynamics.level': {scheme.size} particles at the FTS "
+            "level: its step factors the dense 11N x 11N grand mobility (O(N^3)), so at "
+            f"most {fts_max} are accepted. Reduce nParticles or set "
+            "'hydrodynamics.level FT'.")
     if cfg.hydro_lubrication and not cfg.hydro_interactions:
         raise cfgmod.ConfigError(
             f"{cfg.source}: entry 'hydrodynamics.lubrication': lubrication acts between "

@@ -479,8 +479,8 @@ def hydro_forces(hydro: HydroSetup, mesh, flow, wall_ptr, wall_idx, r, a, fate, 
     xi = np.zeros((n, 6))
     draw_normals(rng, active, xi)
     xi_drift = None
-    if hydro.options.lubrication and hydro.kT > 0.0:
-        # the lubricated drift's random finite difference: more normals from each stream
+    if (hydro.options.lubrication or hydro.options.level == "FTS") and hydro.kT > 0.0:
+        # the drift's random finite difference: more normals from each stream
         w = np.zeros((n, 6))
         draw_normals(rng, active, w)
         xi_drift = np.ascontiguousarray(w[idx, :3])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-LEVELS = ("FT",)
+LEVELS = ("FT", "FTS")
 SQRT_METHODS = ("auto", "cholesky", "lanczos")
 
 
@@ -12,8 +12,9 @@ SQRT_METHODS = ("auto", "cholesky", "lanczos")
 class HydroOptions:
     """What ``overdamped_step`` includes.
 
-    level          'FT' (forces and torques; the grand mobility of ``rpy``).  The FTS
-                   level (stresslets, ambient strain) is not built yet and is refused.
+    level          'FT' (forces and torques; the grand mobility of ``rpy``) or 'FTS'
+                   (also the stresslets of the rigid spheres and the ambient strain,
+                   ``rpy_fts``; dense, at most fts_max_n particles).
     interactions   True: the RPY grand mobility of all particles; False: each particle
                    alone (self mobility, wall-hindered if ``wall_hindrance``).
     lubrication    near-field lubrication of close pairs (``lubrication``): the step
@@ -36,6 +37,8 @@ class HydroOptions:
                    costs less than the Python overhead of a matrix-free product);
                    above it the product is the vectorised matrix-free one of
                    ``rpy_fast`` (5x faster than the stored matrix at N = 1000).
+    fts_max_n      largest N of the FTS level (its dense 11N x 11N matrix takes
+                   968 N^2 bytes: 87 MB at N = 300).
     precond_size   largest cluster of the block-Jacobi preconditioner of the Lanczos
                    square root (``precond``; 1: scaling to unit diagonal).
     """
@@ -51,12 +54,12 @@ class HydroOptions:
     auto_n: int = 150
     dense_max_n: int = 64
     precond_size: int = 25
+    fts_max_n: int = 300
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:
             raise ValueError(
-                f"hydrodynamics level '{self.level}': expected one of {LEVELS} "
-                "(the FTS level is not available yet; use 'FT')"
+                f"hydrodynamics level '{self.level}': expected one of {LEVELS}"
             )
         if self.sqrt_method not in SQRT_METHODS:
             raise ValueError(

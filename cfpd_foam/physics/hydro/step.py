@@ -30,6 +30,14 @@ a random finite difference (Delong, Usabiaga & Donev, J. Chem. Phys. 140, 134110
 whose mean is kT div M_eff + O(delta^2), delta = RFD_DELTA x the smallest radius (two
 more dense solves per step; W from ``xi_drift`` or rng).
 
+At the FTS level (``options.level``) the stresslets of the rigid spheres are eliminated
+from the 11N grand mobility of ``rpy_fts``: M is M_eff = M_FF - M_FS M_SS^-1 M_SF and
+the ambient strain E(x_i) adds the velocities U_E = -M_FS M_SS^-1 e (the chapter's
+R_FE . E, Eq. 26, in mobility form): particles in a straining flow disturb each other.
+The step is dense (Cholesky of M_eff whatever sqrt_method); M_eff is not divergence-free,
+so its drift is the random finite difference above.  With walls, the congruence
+diag(S, I) of each sphere's rows and columns gives S M_eff S and S U_E.
+
 Brownian factor, Lanczos path: B = L P^(1/2), P = L^-1 M L^-T, with L the block Cholesky
 factor of ``precond`` (B B^T = M exactly) and the matrix-free product of ``rpy_fast``.
 """
@@ -43,7 +51,7 @@ import numba as nb
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
-from cfpd_foam.physics.hydro import lubrication, rpy
+from cfpd_foam.physics.hydro import lubrication, rpy, rpy_fts
 from cfpd_foam.physics.hydro.brownian import cholesky_factor, lanczos_sqrt
 from cfpd_foam.physics.hydro.options import HydroOptions
 from cfpd_foam.physics.hydro.precond import ClusterPreconditioner
@@ -147,33 +155,69 @@ def _scaled_dense(pos, a, mu, scale):
     return m
 
 
+def _far_mobility(pos, a, mu, scale, level, e5):
+    """(M (6N, 6N), U_E (6N,)): the far-field FT mobility and the strain-driven
+    velocities.  FT: the RPY mobility (S M S with walls) and U_E = 0.  FTS: the
+    stresslets of the rigid spheres eliminated from the 11N grand mobility of
+    ``rpy_fts`` (``fts_reduce``), after the congruence diag(S, I) of each sphere's
+    (velocity, strain) rows and columns, which gives S M_eff S and S U_E."""
+    if level == "FT":
+        return _scaled_dense(pos, a, mu, scale), np.zeros(6 * pos.shape[0])
+    n = pos.shape[0]
+    m11 = rpy_fts.fts_mobility(pos, a, mu)
+    if scale is not None:
+        s11 = np.zeros((n, rpy_fts.NC, rpy_fts.NC))
+        s11[:, :6, :6] = scale
+        s11[:, 6:, 6:] = np.eye(5)
+        m4 = np.einsum("iab,ibjc->iajc", s11, m11.reshape(n, rpy_fts.NC, n, rpy_fts.NC))
+        m4 = np.einsum("iajc,jdc->iajd", m4, s11)
+        m11 = np.ascontiguousarray(m4.reshape(rpy_fts.NC * n, rpy_fts.NC * n))
+    return rpy_fts.fts_reduce(m11, e5)
+
+
 # displacement of the random finite difference of the lubricated drift, in radii
 RFD_DELTA = 1.0e-4
 
 
-def _lubricated_mobility_times(pos, a, mu, scale, cutoff, v):
+def _lubricated_mobility_times(pos, a, mu, scale, options, v):
     """M_eff v = (M^-1 + R_lub)^-1 v at the positions pos (the RFD's extra solves)."""
-    m = _scaled_dense(pos, a, mu, scale)
+    m, _u = _far_mobility(pos, a, mu, scale, options.level, None)
     r_mat = cho_solve(cho_factor(m, lower=True), np.eye(m.shape[0]))
     r_mat = 0.5 * (r_mat + r_mat.T)
-    lubrication.add_lubrication(pos, a, mu, cutoff, r_mat)
+    lubrication.add_lubrication(pos, a, mu, options.lubrication_cutoff, r_mat)
     return cho_solve(cho_factor(r_mat, lower=True), v)
 
 
-def _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi,
-                     amp, dt, kT, options, op, n_contacts, w_rfd):
-    """The step with lubrication: R = M^-1 + R_lub (dense), U = R^-1 F and the Brownian
-    displacement sqrt(2 kT dt) L^-T xi with R = L L^T, whose covariance is
-    2 kT dt R^-1 (fluctuation-dissipation with the same resistance)."""
+def _rfd_drift(mob_times, pos, a, kT, w_rfd):
+    """kT div M by a random finite difference (module docstring): (N, 6), from
+    mob_times(positions, v) = M(positions) v and the normals w_rfd (N, 3)."""
     n = pos.shape[0]
-    m = _scaled_dense(pos, a, mu, scale)
+    delta = RFD_DELTA * float(a.min())
+    w6 = np.zeros((n, 6))
+    w6[:, :3] = w_rfd
+    wv = w6.reshape(-1)
+    plus = mob_times(pos + 0.5 * delta * w_rfd, wv)
+    minus = mob_times(pos - 0.5 * delta * w_rfd, wv)
+    return (kT / delta * (plus - minus)).reshape(n, 6)
+
+
+def _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi,
+                     amp, dt, kT, options, op, n_contacts, w_rfd, e5):
+    """The step with lubrication: R = M^-1 + R_lub (dense), U = R^-1 (F + M^-1 U_E) and
+    the Brownian displacement sqrt(2 kT dt) L^-T xi with R = L L^T, whose covariance is
+    2 kT dt R^-1 (fluctuation-dissipation with the same resistance).  U_E (FTS: the
+    far-field strain velocities; FT: 0) enters as the far-field force M^-1 U_E it would
+    take to hold the spheres still; the lubrication resistance's own coupling to the
+    strain (R_FE of the near field) is left out."""
+    n = pos.shape[0]
+    m, u_e = _far_mobility(pos, a, mu, scale, options.level, e5)
     cm = cho_factor(m, lower=True)
     r_mat = cho_solve(cm, np.eye(6 * n))
     r_mat = 0.5 * (r_mat + r_mat.T)
     n_lub, n_clamped = lubrication.add_lubrication(pos, a, mu, options.lubrication_cutoff,
                                                    r_mat)
     lr = np.linalg.cholesky(r_mat)
-    ft = np.concatenate([force, torque], axis=1).reshape(-1)
+    ft = np.concatenate([force, torque], axis=1).reshape(-1) + cho_solve(cm, u_e)
     det = cho_solve((lr, True), ft).reshape(n, 6)
     vel = u_fluid + det[:, :3] + drift
     ang = omega_fluid + det[:, 3:]
@@ -182,15 +226,9 @@ def _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, dri
         method = "lubrication"
         # kT div M_eff by a random finite difference on the positions (wall scaling S is
         # held fixed: its own drift is the self term already in ``drift``)
-        delta = RFD_DELTA * float(a.min())
-        w6 = np.zeros((n, 6))
-        w6[:, :3] = w_rfd
-        wv = w6.reshape(-1)
-        plus = _lubricated_mobility_times(pos + 0.5 * delta * w_rfd, a, mu, scale,
-                                          options.lubrication_cutoff, wv)
-        minus = _lubricated_mobility_times(pos - 0.5 * delta * w_rfd, a, mu, scale,
-                                           options.lubrication_cutoff, wv)
-        rfd = (kT / delta * (plus - minus)).reshape(n, 6)
+        rfd = _rfd_drift(
+            lambda p, v: _lubricated_mobility_times(p, a, mu, scale, options, v),
+            pos, a, kT, w_rfd)
         vel = vel + rfd[:, :3]
         ang = ang + rfd[:, 3:]
     else:
@@ -199,6 +237,31 @@ def _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, dri
     return HydroStep(vel * dt + noise[:, :3], ang * dt + noise[:, 3:], vel, ang,
                      op.n_overlaps, op.min_gap, n_contacts, 0, method, int(n_lub),
                      int(n_clamped))
+
+
+def _fts_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi, amp, dt,
+              kT, op, n_contacts, w_rfd, e5):
+    """The step at the FTS level (dense): U = U_inf + M_eff F + U_E, the Brownian
+    displacement sqrt(2 kT dt) L xi with M_eff = L L^T, and the drift kT div M_eff by a
+    random finite difference (M_eff, unlike the FT mobility, is not divergence-free)."""
+    n = pos.shape[0]
+    m, u_e = _far_mobility(pos, a, mu, scale, "FTS", e5)
+    ft = np.concatenate([force, torque], axis=1).reshape(-1)
+    det = (m @ ft + u_e).reshape(n, 6)
+    vel = u_fluid + det[:, :3] + drift
+    ang = omega_fluid + det[:, 3:]
+    if kT > 0.0:
+        noise = amp * (cholesky_factor(m) @ xi.reshape(-1)).reshape(n, 6)
+        rfd = _rfd_drift(lambda p, v: _far_mobility(p, a, mu, scale, "FTS", None)[0] @ v,
+                         pos, a, kT, w_rfd)
+        vel = vel + rfd[:, :3]
+        ang = ang + rfd[:, 3:]
+        method = "cholesky"
+    else:
+        noise = np.zeros((n, 6))
+        method = "none"
+    return HydroStep(vel * dt + noise[:, :3], ang * dt + noise[:, 3:], vel, ang,
+                     op.n_overlaps, op.min_gap, n_contacts, 0, method)
 
 
 def overdamped_step(
@@ -225,14 +288,15 @@ def overdamped_step(
     pos (N, 3) [m], a (N,) [m]; force, torque (N, 3) [N], [N m] (non-hydrodynamic);
     u_fluid, omega_fluid (N, 3) [m/s], [rad/s] ambient velocity and Omega = curl U / 2 at
     the centres; strain (N, 3, 3) [1/s] ambient rate of strain (enters at the FTS level
-    only, unused at FT); mu [Pa s], kT [J] (0: no Brownian motion), dt [s]; normals
+    only, through the strain velocities U_E of ``rpy_fts``; unused at FT); mu [Pa s],
+    kT [J] (0: no Brownian motion), dt [s]; normals
     (N, 3) unit normals of the nearest wall into the fluid, wall_gap (N,) centre-wall
     distance [m] (np.inf: no wall; used with options.wall_hindrance); rng draws
     6 N standard normals per step, in particle order (force, then torque components),
     unless xi (N, 6) gives them (e.g. from the engine's per-particle streams, so that a
     particle's noise does not depend on the others); rng may then be None.  xi_drift
-    (N, 3): the normals of the lubricated drift's random finite difference (drawn from
-    rng if None; used with options.lubrication and kT > 0 only).
+    (N, 3): the normals of the drift's random finite difference (drawn from rng if None;
+    used with options.lubrication or level FTS, and kT > 0 only).
     """
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] != 3:
@@ -245,7 +309,7 @@ def overdamped_step(
     torque = _as("torque", torque, v3)
     u_fluid = _as("u_fluid", u_fluid, v3)
     omega_fluid = _as("omega_fluid", omega_fluid, v3)
-    _as("strain", strain, (n, 3, 3))
+    strain = _as("strain", strain, (n, 3, 3))
     normals = _as("normals", normals, v3)
     wall_gap = _as("wall_gap", wall_gap, (n,))
     if not (mu > 0.0 and kT >= 0.0 and dt > 0.0):
@@ -296,18 +360,29 @@ def overdamped_step(
         scale[:, 3:, 3:] = _frame(normals, np.sqrt(wf[:, 3]), np.sqrt(wf[:, 4]))
 
     op = RPYOperator(pos, a, mu)
-    if options.lubrication:
+    fts = options.level == "FTS"
+    if fts and n > options.fts_max_n:
+        raise ValueError(
+            f"overdamped_step: the FTS level is dense (11N x 11N, {968 * n * n / 1e6:.0f} MB "
+            f"for N = {n}) and is limited to {options.fts_max_n} particles; use "
+            "'hydrodynamics { level FT; }' or fewer particles")
+    e5 = rpy_fts.strain_components(strain) if fts else None
+    if options.lubrication or fts:
         if xi_drift is not None:
             w_rfd = _as("xi_drift", xi_drift, (n, 3))
         elif kT > 0.0 and rng is not None:
             w_rfd = rng.standard_normal((n, 3))
         elif kT > 0.0:
-            raise ValueError("overdamped_step: lubrication with kT > 0 needs rng or "
-                             "xi_drift (N, 3) normals for its drift")
+            raise ValueError("overdamped_step: lubrication or the FTS level with kT > 0 "
+                             "needs rng or xi_drift (N, 3) normals for its drift")
         else:
             w_rfd = np.zeros((n, 3))
+    if options.lubrication:
         return _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid,
-                                drift, xi, amp, dt, kT, options, op, n_contacts, w_rfd)
+                                drift, xi, amp, dt, kT, options, op, n_contacts, w_rfd, e5)
+    if fts:
+        return _fts_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi,
+                         amp, dt, kT, op, n_contacts, w_rfd, e5)
     method = options.sqrt_method
     if method == "auto":
         method = "cholesky" if n <= options.auto_n else "lanczos"
