@@ -205,10 +205,10 @@ def _breaks(lo, hi, b0, b1, b2, b3, out):
 
 
 @nb.njit(cache=True)
-def _sv_scalars(r, ai, aj, gx, gw):
-    """(A, B) [SI] of K_SV: the surface average over sphere i of the Oseen tensor, volume
-    averaged over sphere j (radius aj) with weight 3 rho^2 / aj^3."""
-    bp = np.empty(6)
+def _sv_scalars(r, ai, aj, gx, gw, bp):
+    """(A, B) [mu = 1] of K_SV: the surface average over sphere i of the Oseen tensor,
+    volume averaged over sphere j (radius aj) with weight 3 rho^2 / aj^3 (bp: scratch
+    (6,))."""
     nb_ = _breaks(0.0, aj, abs(r - ai), r + ai, -1.0, -1.0, bp)
     sa = 0.0
     sb = 0.0
@@ -228,8 +228,9 @@ def _sv_scalars(r, ai, aj, gx, gw):
 
 @nb.njit(cache=True)
 def _vv_scalars(r, ai, aj, gx, gw):
-    """(A, B) [SI, mu = 1] of K_VV: K_SS volume averaged over both spheres."""
+    """(A, B) [mu = 1] of K_VV: K_SS volume averaged over both spheres."""
     bp = np.empty(6)
+    bq = np.empty(6)
     nb_ = _breaks(0.0, ai, r, r + aj, r - aj, aj - r, bp)
     sa = 0.0
     sb = 0.0
@@ -239,7 +240,7 @@ def _vv_scalars(r, ai, aj, gx, gw):
         h = 0.5 * (hi - lo)
         for g in range(gx.shape[0]):
             sig = lo + h * (gx[g] + 1.0)
-            a1, b1 = _sv_scalars(r, sig, aj, gx, gw)
+            a1, b1 = _sv_scalars(r, sig, aj, gx, gw, bq)
             wgt = gw[g] * h * sig * sig
             sa += wgt * a1
             sb += wgt * b1
@@ -254,7 +255,7 @@ def _kernel(x0, x1, x2, ai, aj, vv, gx, gw, out):
     if vv:
         a_, b_ = _vv_scalars(r, ai, aj, gx, gw)
     else:
-        a_, b_ = _sv_scalars(r, ai, aj, gx, gw)
+        a_, b_ = _sv_scalars(r, ai, aj, gx, gw, np.empty(6))
     x = (x0, x1, x2)
     for p in range(3):
         for q in range(3):
@@ -263,8 +264,10 @@ def _kernel(x0, x1, x2, ai, aj, vv, gx, gw, out):
 
 
 @nb.njit(cache=True)
-def _overlap_dipole_rows(xi, xj, ai, aj, mu, basis, gx, gw, ud, wd, dd):
-    """``_dipole_rows`` for an overlapping pair (module docstring), by quadrature."""
+def _overlap_dipole_rows(xi, xj, ai, aj, mu, basis, gx, gw, ud, wd, dd, ud_t):
+    """``_dipole_rows`` for an overlapping pair (module docstring), by quadrature, and
+    ud_t (3, 5), the u_j-from-S_i block of the reversed pair (K_VV is symmetric in the
+    radii and its Hessian even in r, so that the reversed pair's wd and dd are these)."""
     r0 = np.empty(3)
     for c in range(3):
         r0[c] = xi[c] - xj[c]
@@ -273,6 +276,7 @@ def _overlap_dipole_rows(xi, xj, ai, aj, mu, basis, gx, gw, ud, wd, dd):
     kp = np.empty((3, 3))
     km = np.empty((3, 3))
     grad = np.zeros((3, 3, 3))  # d_c K_SV,ab
+    grad_t = np.zeros((3, 3, 3))  # the same, radii swapped, at -r
     hess = np.zeros((3, 3, 3, 3))  # d_c d_d K_VV,ab
     _kernel(r0[0], r0[1], r0[2], ai, aj, True, gx, gw, k0)
     for c in range(3):
@@ -283,6 +287,11 @@ def _overlap_dipole_rows(xi, xj, ai, aj, mu, basis, gx, gw, ud, wd, dd):
         for p in range(3):
             for q in range(3):
                 grad[p, q, c] = (kp[p, q] - km[p, q]) / (2.0 * h)
+        _kernel(-r0[0] + d[0], -r0[1] + d[1], -r0[2] + d[2], aj, ai, False, gx, gw, kp)
+        _kernel(-r0[0] - d[0], -r0[1] - d[1], -r0[2] - d[2], aj, ai, False, gx, gw, km)
+        for p in range(3):
+            for q in range(3):
+                grad_t[p, q, c] = (kp[p, q] - km[p, q]) / (2.0 * h)
         _kernel(r0[0] + d[0], r0[1] + d[1], r0[2] + d[2], ai, aj, True, gx, gw, kp)
         _kernel(r0[0] - d[0], r0[1] - d[1], r0[2] - d[2], ai, aj, True, gx, gw, km)
         for p in range(3):
@@ -319,6 +328,11 @@ def _overlap_dipole_rows(xi, xj, ai, aj, mu, basis, gx, gw, ud, wd, dd):
                 for c in range(3):
                     acc -= grad[a_, b, c] * s[b, c]
             ud[a_, k] = acc * inv_mu
+            acc = 0.0
+            for b in range(3):
+                for c in range(3):
+                    acc -= grad_t[a_, b, c] * s[b, c]
+            ud_t[a_, k] = acc * inv_mu
         # g_qp = d_p v_q with v_q = -d_c K_VV,qb S_bc
         gv = np.zeros((3, 3))
         for q in range(3):
@@ -370,9 +384,9 @@ def _fill_fts(pos, a, mu, basis, gx, gw, m):
             dz = pos[i, 2] - pos[j, 2]
             if dx * dx + dy * dy + dz * dz < (a[i] + a[j]) ** 2:
                 _overlap_dipole_rows(pos[i], pos[j], a[i], a[j], mu, basis, gx, gw, ud, wd,
-                                     dd)
-                _overlap_dipole_rows(pos[j], pos[i], a[j], a[i], mu, basis, gx, gw, ud_t,
-                                     wd_t, dd_t)
+                                     dd, ud_t)
+                wd_t[:, :] = wd
+                dd_t[:, :] = dd
             else:
                 _dipole_rows(pos[i], pos[j], a[i], a[j], mu, basis, ud, wd, dd)
                 _dipole_rows(pos[j], pos[i], a[j], a[i], mu, basis, ud_t, wd_t, dd_t)
