@@ -12,7 +12,13 @@ import numpy as np
 import pytest
 from hydro_reference import x_functions
 
+from cfpd_foam.drivers import HydroSetup, advance, pack_terms, setup_run
+from cfpd_foam.drivers.interactions import sample_for_step
+from cfpd_foam.integrators import SCHEME_OVERDAMPED
+from cfpd_foam.mesh import locate
+from cfpd_foam.particles import ACTIVE, make_particles
 from cfpd_foam.physics.hydro import HydroOptions, overdamped_step, rpy, rpy_fts
+from cfpd_foam.physics.parts import RunContext
 
 MU, A, KT, DT = 1.0e-3, 1.0e-6, 4.11e-21, 1.0e-3
 
@@ -247,3 +253,52 @@ def test_fts_settings_and_limits():
     pos = np.arange(3 * n, dtype=float).reshape(n, 3) * 10 * A
     with pytest.raises(ValueError, match="limited to"):
         _step(pos, np.full(n, A))
+
+
+@pytest.mark.slow
+def test_fts_in_the_engine(pipe_loaded):
+    """Through ``drivers.advance`` on the bundled pipe (Poiseuille flow, radius 0.5 mm):
+    two force-free 20 um spheres 3 radii apart, half-way to the wall, their line of
+    centres at 45 deg between the axis and the radius (so that the shear's strain
+    stretches it).  With level FTS each moves in one overdamped step as
+    ``overdamped_step`` says for the flow and strain the engine samples at the centres
+    (E from the interpolated grad(U); to 1e-9 of the relative motion), and their
+    relative velocity differs from the FT level's (which is that of the fluid alone) by
+    more than 1e-3 of the shear rate times their distance: the strain disturbance."""
+    from cfpd_foam.flow import sample
+
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    a = np.array([20e-6, 20e-6])
+    centre = np.array([5e-3, 0.0, 0.25e-3])
+    e = np.array([1.0, 0.0, 1.0]) / math.sqrt(2.0)
+    r = np.array([centre - 1.5 * a[0] * e, centre + 1.5 * a[0] * e])
+    dt = 1e-3
+    rel = {}
+    for level in ("FT", "FTS"):
+        p = make_particles(r, a, np.full(2, 1000.0), locate(mesh, r), seed=3)
+        ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=(0.0, 0.0, 0.0),
+                         temperature=0.0)
+        s = setup_run(mesh, p, dt=dt, mu=flow.mu, rho_f=flow.rho, driver="lockstep",
+                      scheme=np.full(2, SCHEME_OVERDAMPED, np.int8),
+                      terms=pack_terms({}, ctx), faxen=False, rotation=False,
+                      hydro=HydroSetup(HydroOptions(level=level), 0.0))
+        r0 = p.r.copy()
+        advance(mesh, flow, p, s, 1)
+        assert np.all(p.fate == ACTIVE)
+        v = (p.r - r0) / dt
+        rel[level] = v[1] - v[0]
+    u, om = np.zeros((2, 3)), np.zeros((2, 3))
+    cell = locate(mesh, r)
+    sample_for_step(mesh.geo, flow.uvt, flow.ovt, flow.lapU, cell, r, a, False, u, om)
+    _u, grad = sample(mesh, flow, cell, r)
+    strain = 0.5 * (grad + np.swapaxes(grad, 1, 2))
+    z3 = np.zeros((2, 3))
+    direct = overdamped_step(r, a, z3, z3, u, om, strain, mu=flow.mu, kT=0.0, dt=dt,
+                             normals=z3, wall_gap=np.full(2, np.inf),
+                             options=HydroOptions(level="FTS"), rng=None)
+    want = direct.velocity[1] - direct.velocity[0]
+    np.testing.assert_allclose(rel["FTS"], want, rtol=0, atol=1e-9 * np.abs(want).max())
+    np.testing.assert_allclose(rel["FT"], u[1] - u[0], rtol=0,
+                               atol=1e-9 * np.abs(want).max())
+    shear = np.abs(grad[0]).max()
+    assert np.abs(rel["FTS"] - rel["FT"]).max() > 1e-3 * shear * 3 * a[0]

@@ -115,8 +115,8 @@ def test_bad_input_is_a_clear_error():
         _step(pos, a, np.zeros((3, 3)))
     with pytest.raises(ValueError, match="radii"):
         _step(pos, -a, np.zeros((2, 3)))
-    with pytest.raises(ValueError, match="FTS level is not available"):
-        HydroOptions(level="FTS")
+    with pytest.raises(ValueError, match="level 'FTX': expected one of"):
+        HydroOptions(level="FTX")
     with pytest.raises(ValueError, match="sqrtMethod"):
         HydroOptions(sqrt_method="svd")
     with pytest.raises(ValueError, match="normals must be unit"):
