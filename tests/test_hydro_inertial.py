@@ -11,7 +11,7 @@ import pytest
 from scipy.linalg import expm
 
 from cfpd_foam.physics.hydro import rpy
-from cfpd_foam.physics.hydro.inertial import inertial_step
+from cfpd_foam.physics.hydro.inertial import InertialPropagator, inertial_step
 
 MU, KT, A, RHO = 1.0e-3, 4.11e-21, 1.0e-6, 2000.0
 
@@ -87,8 +87,10 @@ def test_equipartition_with_interactions(n):
     v = np.zeros((n, 6))
     zero = np.zeros((n, 6))
     acc = np.zeros(6 * n)
+    # the configuration is held, so the step's decomposition is built once
+    prop = InertialPropagator(m, inertia, r, kT=KT, dt=dt)
     for s in range(steps + burn):
-        _d, v = inertial_step(v, m, inertia, r, zero, zero, kT=KT, dt=dt, rng=rng)
+        _d, v = prop.step(v, zero, zero, rng.standard_normal((2, 6 * n)))
         if s >= burn:
             acc += m6 * v.reshape(-1) ** 2
     ratio = acc / steps / KT
@@ -99,10 +101,10 @@ def test_equipartition_with_interactions(n):
 
 def test_velocity_autocorrelation_of_a_pair():
     """<V(t) V(0)^T> = exp(-Mm^-1 R t) kT Mm^-1 for a coupled pair: 8000 independent
-    equilibrium starts V(0) ~ N(0, kT Mm^-1), one exact step of t = 0.5, 1 and 2 tau.
+    equilibrium starts V(0) ~ N(0, kT Mm^-1) (one batch), one exact step of t = 0.5, 1 and 2 tau.
     In mass-weighted form C = Mm^1/2 <V(t) V(0)^T> Mm^1/2 / kT every entry has standard
     error <= sqrt(2 / 8000) = 0.016; each within 5 of them of the matrix exponential,
-    whose off-diagonal (hydrodynamic) entries reach 0.05-0.2 here: the coupling is
+    whose pair (hydrodynamic) entries reach 0.07-0.18 here, above 5 errors (0.08): the coupling is
     resolved (with R's pair blocks dropped the test fails)."""
     pos, a = _pair()
     m, inertia, r, m6 = _system(pos, a)
@@ -111,18 +113,17 @@ def test_velocity_autocorrelation_of_a_pair():
     samples = 8000
     tau = m[0] / (6 * math.pi * MU * a[0])
     zero = np.zeros((2, 6))
+    off = 0.0
     for t in (0.5 * tau, tau, 2 * tau):
         want = msq[:, None] * expm(-(r / m6[:, None]) * t) / msq[None, :]
-        acc = np.zeros((12, 12))
-        for _ in range(samples):
-            v0 = rng.standard_normal(12) * np.sqrt(KT / m6)
-            _d, v = inertial_step(v0.reshape(2, 6), m, inertia, r, zero, zero, kT=KT,
-                                  dt=t, rng=rng)
-            acc += np.outer(msq * v.reshape(-1), msq * v0) / KT
-        got = acc / samples
+        v0 = rng.standard_normal((samples, 12)) * np.sqrt(KT / m6)
+        prop = InertialPropagator(m, inertia, r, kT=KT, dt=t)
+        _d, v = prop.step(v0.reshape(samples, 2, 6), zero, zero,
+                          rng.standard_normal((2, samples, 12)))
+        got = (msq * v.reshape(samples, 12)).T @ (msq * v0) / KT / samples
         assert np.abs(got - want).max() < 5 * math.sqrt(2.0 / samples), (t, got - want)
-    off = np.abs(want[:6, 6:]).max()
-    assert off > 0.05
+        off = max(off, np.abs(want[:6, 6:]).max())
+    assert off > 0.15
 
 
 def test_bad_input_is_a_clear_error():

@@ -32,6 +32,57 @@ def _mode_coefficients(lam: np.ndarray, dt: float, kT: float) -> np.ndarray:
     return np.array([ou_coefficients(dt, 1.0 / float(x), kT) for x in lam])
 
 
+class InertialPropagator:
+    """The exact step of ``inertial_step`` for one resistance, mass set, dt and kT: the
+    eigen-decomposition and the mode coefficients, computed once (``inertial_step``
+    builds one per step, as the resistance changes with the positions; a fixed
+    configuration can reuse it)."""
+
+    def __init__(self, mass: np.ndarray, inertia: np.ndarray, resistance: np.ndarray, *,
+                 kT: float, dt: float) -> None:
+        mass = np.asarray(mass, dtype=np.float64)
+        inertia = np.asarray(inertia, dtype=np.float64)
+        n = mass.shape[0]
+        if inertia.shape != (n,) or resistance.shape != (6 * n, 6 * n):
+            raise ValueError(f"inertial_step: resistance must be ({6 * n}, {6 * n}) and "
+                             f"inertia ({n},), got {resistance.shape} and {inertia.shape}")
+        if not (np.all(mass > 0.0) and np.all(inertia > 0.0) and dt > 0.0 and kT >= 0.0):
+            raise ValueError("inertial_step: need mass > 0, inertia > 0, dt > 0, kT >= 0")
+        m6 = np.repeat(np.stack([mass, inertia], axis=1), 3, axis=1).reshape(-1)
+        self.n = n
+        self.dt = float(dt)
+        self.kT = float(kT)
+        self.resistance = resistance
+        self.msq = np.sqrt(m6)
+        k = resistance / (self.msq[:, None] * self.msq[None, :])
+        lam, self.q = np.linalg.eigh(0.5 * (k + k.T))
+        if lam[0] <= 0.0:
+            raise ValueError("inertial_step: the resistance is not positive definite "
+                             f"(smallest rate {lam[0]:.3g} 1/s)")
+        self.rates = lam
+        self.coef = _mode_coefficients(lam, dt, kT)
+
+    def step(self, velocity: np.ndarray, force: np.ndarray, ambient: np.ndarray,
+             z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(displacement, velocity) after one step from velocity (..., N, 6) (a batch of
+        independent copies allowed) with force, ambient (N, 6) and normals z
+        (2, ..., 6N); shapes as ``inertial_step``."""
+        n6 = 6 * self.n
+        v = np.asarray(velocity, dtype=np.float64)
+        batch = v.shape[:-2]
+        v = v.reshape(-1, n6)
+        z = np.asarray(z, dtype=np.float64).reshape(2, -1, n6)
+        w = ambient.reshape(-1) + np.linalg.solve(self.resistance, force.reshape(-1))
+        c = self.coef
+        z0 = (self.msq * (v - w)) @ self.q
+        dz = z0 * c[:, 0] + c[:, 3] * z[0] + c[:, 4] * z[1]
+        dy = z0 * c[:, 1] + c[:, 2] * z[0]
+        v_new = w + (dz @ self.q.T) / self.msq
+        disp = w * self.dt + (dy @ self.q.T) / self.msq
+        shape = (*batch, self.n, 6)
+        return disp.reshape(shape), v_new.reshape(shape)
+
+
 def inertial_step(
     velocity: np.ndarray,
     mass: np.ndarray,
@@ -60,29 +111,9 @@ def inertial_step(
     n = v.shape[0]
     if v.shape != (n, 6) or force.shape != (n, 6) or ambient.shape != (n, 6):
         raise ValueError("inertial_step: velocity, force and ambient must be (N, 6)")
-    if resistance.shape != (6 * n, 6 * n):
-        raise ValueError(f"inertial_step: resistance must be ({6 * n}, {6 * n}), "
-                         f"got {resistance.shape}")
-    mass = np.asarray(mass, dtype=np.float64)
-    inertia = np.asarray(inertia, dtype=np.float64)
-    if not (np.all(mass > 0.0) and np.all(inertia > 0.0) and dt > 0.0 and kT >= 0.0):
-        raise ValueError("inertial_step: need mass > 0, inertia > 0, dt > 0, kT >= 0")
-    m6 = np.repeat(np.stack([mass, inertia], axis=1), 3, axis=1).reshape(-1)
-    msq = np.sqrt(m6)
-    k = resistance / (msq[:, None] * msq[None, :])
-    lam, q = np.linalg.eigh(0.5 * (k + k.T))
-    if lam[0] <= 0.0:
-        raise ValueError("inertial_step: the resistance is not positive definite "
-                         f"(smallest rate {lam[0]:.3g} 1/s)")
-    w = ambient.reshape(-1) + np.linalg.solve(resistance, force.reshape(-1))
-    c = _mode_coefficients(lam, dt, kT)
+    prop = InertialPropagator(mass, inertia, resistance, kT=kT, dt=dt)
     if z is None:
         if kT > 0.0 and rng is None:
             raise ValueError("inertial_step: kT > 0 needs z (2, 6N) normals or rng")
         z = rng.standard_normal((2, 6 * n)) if kT > 0.0 else np.zeros((2, 6 * n))
-    z0 = q.T @ (msq * (v.reshape(-1) - w))
-    dz = z0 * c[:, 0] + c[:, 3] * z[0] + c[:, 4] * z[1]
-    dy = z0 * c[:, 1] + c[:, 2] * z[0]
-    v_new = w + (q @ dz) / msq
-    disp = w * dt + (q @ dy) / msq
-    return disp.reshape(n, 6), v_new.reshape(n, 6)
+    return prop.step(v, force, ambient, z)
