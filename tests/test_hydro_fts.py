@@ -302,3 +302,45 @@ def test_fts_in_the_engine(pipe_loaded):
                                atol=1e-9 * np.abs(want).max())
     shear = np.abs(grad[0]).max()
     assert np.abs(rel["FTS"] - rel["FT"]).max() > 1e-3 * shear * 3 * a[0]
+
+
+def test_fts_with_walls_and_lubrication():
+    """FTS with wall hindrance (congruence diag(S, I)), without and with lubrication: the
+    mobility the step applies (its response to unit forces and torques) is symmetric
+    positive definite, a Brownian step is finite, and the strain separates the pair
+    along the extensional axis more slowly than the fluid does (0 < du < E r)."""
+    a = np.array([A, A])
+    pos = np.array([[0.0, 0.0, 1.5 * A], [3.0 * A, 0.0, 1.5 * A]])
+    normals = np.tile([0.0, 0.0, 1.0], (2, 1))
+    gap = np.full(2, 1.5 * A)
+    e_inf = np.diag([1.0, -1.0, 0.0])
+    strain = np.repeat(e_inf[None], 2, 0)
+    u = np.einsum("ab,nb->na", e_inf, pos)
+    z3 = np.zeros((2, 3))
+    for opts in (HydroOptions(level="FTS", wall_hindrance=True),
+                 HydroOptions(level="FTS", wall_hindrance=True, lubrication=True,
+                              lubrication_cutoff=2.0)):
+        cols = []
+        base = overdamped_step(pos, a, z3, z3, z3, z3, np.zeros((2, 3, 3)), mu=MU, kT=0.0,
+                               dt=DT, normals=normals, wall_gap=gap, options=opts, rng=None)
+        for k in range(12):
+            ft = np.zeros(12)
+            ft[k] = 1e-12
+            ft = ft.reshape(2, 6)
+            s = overdamped_step(pos, a, ft[:, :3], ft[:, 3:], z3, z3, np.zeros((2, 3, 3)),
+                                mu=MU, kT=0.0, dt=DT, normals=normals, wall_gap=gap,
+                                options=opts, rng=None)
+            cols.append(np.concatenate([s.velocity - base.velocity,
+                                        s.angular_velocity - base.angular_velocity],
+                                       1).reshape(-1) / 1e-12)
+        m = np.array(cols).T
+        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-9 * np.abs(m).max())
+        assert np.linalg.eigvalsh(0.5 * (m + m.T))[0] > 0.0
+        s = overdamped_step(pos, a, z3, z3, u, z3, strain, mu=MU, kT=KT, dt=DT,
+                            normals=normals, wall_gap=gap, options=opts,
+                            rng=np.random.default_rng(3))
+        assert np.all(np.isfinite(s.displacement))
+        det = overdamped_step(pos, a, z3, z3, u, z3, strain, mu=MU, kT=0.0, dt=DT,
+                              normals=normals, wall_gap=gap, options=opts, rng=None)
+        du = det.velocity[1, 0] - det.velocity[0, 0]
+        assert 0.0 < du < 3.0 * A
