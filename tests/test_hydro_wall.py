@@ -171,3 +171,78 @@ def test_settling_toward_wall_slows_as_brenner(interactions):
         exact = wall.normal_brenner(h, A)
         tol = 7.5e-3 + (1e-4 if interactions else 0.0)
         assert abs(-s.velocity[i, 2] / u0 / exact - 1) < tol
+
+
+def test_translation_rotation_coupling_limits_and_positive_definite():
+    """The wall's coupling mobility g = 6 pi mu a^2 mu_rt: beyond the blending band it is
+    the method-of-reflections term 3/32 (a/h)^4 (Goldman, Cox & Brenner 1967; Swan &
+    Brady 2007) at h/a = 1.1, 2, 5, 10 (to 1e-15), below it the inverted lubrication
+    resistances of Goldman, Cox & Brenner, 3/4 f_tr / (f_tt f_rr - 3/4 f_tr^2), at gaps
+    1e-5, 1e-4, 1e-3 a, which vanishes at contact like 1 / (2 ln(1/eps)) (within 20 % at
+    eps = 1e-5, where the O(1) constants still matter); continuous with its derivative
+    (central differences of step 1e-4 of the gap, 1e-5 relative); and the 2 x 2 block of
+    translation parallel to the wall and rotation about the axis parallel to it stays
+    positive definite at every gap (g^2 < 3/4 f_par f_rot at 2000 gaps from 1e-6 a to 1e3 a)."""
+    for ha in (1.1, 2.0, 5.0, 10.0):
+        assert abs(wall.coupling_mobility(ha * A, A)[0] - 3 / 32 / ha**4) < 1e-15
+    for eps in (1e-5, 1e-4, 1e-3):
+        lg = math.log(1 / eps)
+        ftt, ftr, frr = 8 / 15 * lg + 0.9588, 2 / 15 * lg + 0.2526, 2 / 5 * lg + 0.3817
+        want = 0.75 * ftr / (ftt * frr - 0.75 * ftr**2)
+        assert abs(wall.coupling_mobility((1 + eps) * A, A)[0] - want) < 1e-12
+    assert abs(wall.coupling_mobility((1 + 1e-5) * A, A)[0] * 2 * math.log(1e5) - 1) < 0.2
+    for eps in np.geomspace(1e-6, 1e3, 2000):
+        h = (1 + eps) * A
+        g = wall.coupling_mobility(h, A)[0]
+        fp = wall.parallel_mobility(h, A)[0]
+        fr = wall.rotation_parallel(h, A)[0]
+        assert g > 0.0 and g * g < 0.75 * fp * fr
+        if eps > 1e-5:
+            d = 1e-4 * eps * A
+            num = (wall.coupling_mobility(h + d, A)[0] - wall.coupling_mobility(h - d, A)[0])
+            assert abs(num / (2 * d) - wall.coupling_mobility(h, A)[1]) < 1e-5 * (
+                abs(wall.coupling_mobility(h, A)[1]) + g / A)
+
+
+def test_sphere_pushed_along_the_wall_rotates_in_the_step():
+    """overdamped_step, one sphere at a gap of 0.05 a above a wall (normal +z),
+    interactions off: a force along x turns it about +y (rolling) at g F / (6 pi mu a^2)
+    and a torque about y moves it along +x at g T / (6 pi mu a^2), g the coupling
+    mobility; 6000 Brownian steps have the covariance <dx dphi_y> = 2 kT dt mu_rt within
+    5 standard errors (and it is > 10 errors from zero: without the coupling it fails)."""
+    from cfpd_foam.physics.hydro import HydroOptions, overdamped_step
+
+    mu, kT, dt = 1e-3, 4.11e-21, 1e-3
+    h = 1.05 * A
+    g = wall.coupling_mobility(h, A)[0]
+    c = g / (6 * math.pi * mu * A**2)
+    pos = np.array([[0.0, 0.0, h]])
+    nrm = np.array([[0.0, 0.0, 1.0]])
+    opts = HydroOptions(wall_hindrance=True, interactions=False)
+    z3 = np.zeros((1, 3))
+
+    def step(f, t, kT_=0.0, rng=None):
+        return overdamped_step(pos, np.array([A]), f, t, z3, z3, np.zeros((1, 3, 3)), mu=mu,
+                               kT=kT_, dt=dt, normals=nrm, wall_gap=np.array([h]),
+                               options=opts, rng=rng)
+
+    base = step(z3, z3)
+    s = step(np.array([[1e-13, 0.0, 0.0]]), z3)
+    np.testing.assert_allclose(s.angular_velocity[0] - base.angular_velocity[0],
+                               [0.0, c * 1e-13, 0.0], rtol=1e-12, atol=1e-30)
+    s = step(z3, np.array([[0.0, 1e-19, 0.0]]))
+    np.testing.assert_allclose(s.velocity[0] - base.velocity[0], [c * 1e-19, 0.0, 0.0],
+                               rtol=1e-12, atol=1e-30)
+    rng = np.random.default_rng(8)
+    n = 6000
+    xs = np.empty(n)
+    ps = np.empty(n)
+    for k in range(n):
+        s = step(z3, z3, kT, rng)
+        xs[k] = s.displacement[0, 0] - base.velocity[0, 0] * dt
+        ps[k] = s.rotation[0, 1]
+    prod = xs * ps
+    err = prod.std() / math.sqrt(n)
+    want = 2 * kT * dt * c
+    assert abs(prod.mean() - want) < 5 * err
+    assert want > 10 * err

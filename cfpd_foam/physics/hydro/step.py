@@ -14,6 +14,10 @@ fluid, centre distance h).  With interactions and walls both on, M is congruence
 M' = S M S with S_i = [f_n^(1/2) n n + f_p^(1/2) (I - n n)] (translation) and the
 same with the rotational factors, so that every self block is exactly the hindered one,
 pair interactions are screened alike and M' stays positive definite (S is invertible).
+Without interactions the self mobility also has the wall's translation-rotation coupling
+(``wall.coupling_mobility``: u += mu_rt T x n, w += mu_rt n x F, noise from the Cholesky
+factor of each tangential 2 x 2 block); it has no drift (mu_rt depends on h only and
+couples tangential components).  With interactions on the coupling is left out.
 
 The drift kT div M: every RPY pair block is divergence-free and the free self blocks
 are constant (see ``rpy``), so the only term is the hindered self mobility's,
@@ -117,7 +121,7 @@ def _project(n0, n1, n2, f_par, f_nor, x0, x1, x2):
 
 
 @nb.njit(cache=True)
-def _self_step(mt0, mr0, wf, normals, force, torque, u, omega, drift, xi, amp, dt):
+def _self_step(mt0, mr0, a, wf, normals, force, torque, u, omega, drift, xi, amp, dt):
     """Per-particle step with the (wall-hindered) self mobility; returns vel, ang,
     displacement, rotation (N, 3) each."""
     n = mt0.shape[0]
@@ -134,8 +138,27 @@ def _self_step(mt0, mr0, wf, normals, force, torque, u, omega, drift, xi, amp, d
                      torque[i, 2])
         bv = _project(n0, n1, n2, math.sqrt(mt0[i] * fp), math.sqrt(mt0[i] * fn),
                       xi[i, 0], xi[i, 1], xi[i, 2])
-        bw = _project(n0, n1, n2, math.sqrt(mr0[i] * frp), math.sqrt(mr0[i] * frn),
-                      xi[i, 3], xi[i, 4], xi[i, 5])
+        c = mt0[i] * wf[i, 5] / a[i]  # coupling mobility g / (6 pi mu a^2)
+        if c == 0.0:
+            bw = _project(n0, n1, n2, math.sqrt(mr0[i] * frp), math.sqrt(mr0[i] * frn),
+                          xi[i, 3], xi[i, 4], xi[i, 5])
+        else:
+            # u += c T x n, w += c n x F; the noise by the Cholesky factor of each
+            # tangential (translation, rolling rotation) 2 x 2 block
+            tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
+            fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
+            v = (v[0] + c * (ty * n2 - tz * n1), v[1] + c * (tz * n0 - tx * n2),
+                 v[2] + c * (tx * n1 - ty * n0))
+            w = (w[0] + c * (n1 * fz - n2 * fy), w[1] + c * (n2 * fx - n0 * fz),
+                 w[2] + c * (n0 * fy - n1 * fx))
+            at = mt0[i] * fp
+            l21 = c / math.sqrt(at)
+            l22 = math.sqrt(max(mr0[i] * frp - c * c / at, 0.0))
+            bw = _project(n0, n1, n2, l22, math.sqrt(mr0[i] * frn), xi[i, 3], xi[i, 4],
+                          xi[i, 5])
+            x0, x1, x2 = xi[i, 0], xi[i, 1], xi[i, 2]
+            bw = (bw[0] + l21 * (n1 * x2 - n2 * x1), bw[1] + l21 * (n2 * x0 - n0 * x2),
+                  bw[2] + l21 * (n0 * x1 - n1 * x0))
         for k in range(3):
             vel[i, k] = u[i, k] + v[k] + drift[i, k]
             ang[i, k] = omega[i, k] + w[k]
@@ -332,8 +355,9 @@ def overdamped_step(
         n_contacts = int(np.count_nonzero(wall_gap <= a))
         drift = (kT * mt0 * wf[:, 1])[:, None] * normals
     else:
-        wf = np.ones((n, 5))
+        wf = np.ones((n, 6))
         wf[:, 1] = 0.0
+        wf[:, 5] = 0.0
 
     if xi is not None:
         xi = _as("xi", xi, (n, 6))
@@ -347,7 +371,7 @@ def overdamped_step(
 
     if not options.interactions or n == 1:
         vel, ang, disp, rot = _self_step(
-            mt0, mr0, wf, normals, force, torque, u_fluid, omega_fluid, drift, xi, amp, dt
+            mt0, mr0, a, wf, normals, force, torque, u_fluid, omega_fluid, drift, xi, amp, dt
         )
         return HydroStep(disp, rot, vel, ang, 0, np.inf, n_contacts, 0,
                          "self" if kT > 0.0 else "none")

@@ -23,7 +23,14 @@ They are ``numba.njit`` scalar functions so that per-particle kernels can call t
 - rotation about the wall normal: Jeffery's exact series (Proc. London Math. Soc. 14,
   327, 1915), 1/f = sinh^3(alpha) sum_{k>=1} csch^3(k alpha), cosh(alpha) = h/a.
 
-The wall-induced translation-rotation coupling of a single sphere is left out.
+- translation-rotation coupling (a sphere pushed parallel to the wall rotates, in the
+  sense of rolling on it; a sphere turned about an axis parallel to the wall moves as if
+  rolling): the coupling mobility mu_rt = g / (6 pi mu a^2), omega = mu_rt n x F and
+  u = mu_rt T x n (the mobility stays symmetric).  Far from the wall g = 3/32 x^4, the
+  leading method-of-reflections term (Goldman, Cox & Brenner 1967; Swan & Brady, Phys.
+  Fluids 19, 113306, 2007); near it the same lubrication resistances inverted,
+  g = 3/4 f_tr / (f_tt f_rr - 3/4 f_tr^2), blended around their crossing gap
+  (eps_c = 0.00889) as above.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ BLEND = 3.0
 # gaps eps where the far-field and lubrication forms are equal (root of their difference)
 _EPS_C_PAR = 0.016438
 _EPS_C_ROT = 0.066806
+_EPS_C_CPL = 0.0088924
 
 
 @nb.njit(cache=True)
@@ -185,6 +193,41 @@ def rotation_parallel(h: float, a: float) -> tuple:
 
 
 @nb.njit(cache=True)
+def coupling_far(h: float, a: float) -> tuple:
+    """(g, dg/dh) of the far-field coupling g = 3/32 (a/h)^4."""
+    x = a / h
+    x4 = x * x * x * x
+    return 3.0 / 32.0 * x4, -12.0 / 32.0 * x4 / h
+
+
+@nb.njit(cache=True)
+def coupling_near(eps: float) -> tuple:
+    """(g, dg/d eps) of the lubrication coupling g = 3/4 f_tr / (f_tt f_rr - 3/4 f_tr^2)."""
+    ftt, ftr, frr, dtt, dtr, drr = _lubrication(eps)
+    den = ftt * frr - 0.75 * ftr * ftr
+    dden = dtt * frr + ftt * drr - 1.5 * ftr * dtr
+    return 0.75 * ftr / den, 0.75 * (dtr * den - ftr * dden) / (den * den)
+
+
+@nb.njit(cache=True)
+def coupling_mobility(h: float, a: float) -> tuple:
+    """(g, dg/dh): the translation-rotation coupling mobility times 6 pi mu a^2 (module
+    docstring), all gaps; 0 for h = inf."""
+    if not h < math.inf:
+        return 0.0, 0.0
+    eps = max(h / a - 1.0, EPS_MIN)
+    w, dw = _weight(eps, _EPS_C_CPL)
+    if w == 0.0:
+        return coupling_far(h, a)
+    f_far, df_far = coupling_far(a * (1.0 + eps), a)
+    f_near, df_near = coupling_near(eps)
+    if w == 1.0:
+        return f_near, df_near / a
+    f, df = _blend(eps, w, dw, f_far, df_far * a, f_near, df_near)
+    return f, df / a
+
+
+@nb.njit(cache=True)
 def rotation_normal(h: float, a: float) -> tuple:
     """(f, df/dh) for rotation about the wall normal: Jeffery's (1915) exact series."""
     if not h < math.inf:
@@ -213,11 +256,12 @@ def rotation_normal(h: float, a: float) -> tuple:
 @nb.njit(cache=True)
 def wall_factors(a, h):
     """Per-particle wall factors for radii a (N,) [m] and centre-wall distances h (N,) [m]
-    (np.inf: no wall).  Returns (N, 5): f_normal, df_normal/dh [1/m], f_parallel,
+    (np.inf: no wall).  Returns (N, 6): f_normal, df_normal/dh [1/m], f_parallel,
     f_rot_parallel, f_rot_normal (translation normal / parallel to the wall, rotation
-    about an axis parallel to it / about its normal)."""
+    about an axis parallel to it / about its normal), g the translation-rotation
+    coupling (``coupling_mobility``)."""
     n = a.shape[0]
-    out = np.empty((n, 5))
+    out = np.empty((n, 6))
     for i in range(n):
         fn, dfn = normal_mobility(h[i], a[i])
         out[i, 0] = fn
@@ -225,4 +269,5 @@ def wall_factors(a, h):
         out[i, 2] = parallel_mobility(h[i], a[i])[0]
         out[i, 3] = rotation_parallel(h[i], a[i])[0]
         out[i, 4] = rotation_normal(h[i], a[i])[0]
+        out[i, 5] = coupling_mobility(h[i], a[i])[0]
     return out
