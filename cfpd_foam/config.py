@@ -390,7 +390,8 @@ SCHEMA: tuple[Entry, ...] = (
        "false: each particle's self mobility only (with wallHindrance)", boolean,
        "hydro_interactions"),
     _e("hydrodynamics.wallHindrance", "false", "", "the self mobility near the nearest wall "
-       "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation) with its "
+       "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation, and "
+       "without interactions their translation-rotation coupling) with its "
        "drift kT dmu/dh; walls within the wall lists' reach of the particle",
        boolean, "hydro_wall_hindrance"),
     _e("hydrodynamics.level", "FT", "", "FT (forces and torques) | FTS (also the stresslets "
