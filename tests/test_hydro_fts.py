@@ -245,8 +245,24 @@ def test_fts_drift_is_the_divergence_of_the_mobility():
     assert scale > 1e-3 * grad_scale
 
 
-def test_fts_settings_and_limits():
-    """The level is FT or FTS; more than fts_max_n spheres at FTS is a clear error."""
+def test_fts_settings_and_limits(tmp_path):
+    """``hydrodynamics { level FTS; }`` reaches the step's options; another word is a
+    settings error, more than fts_max_n spheres at FTS an error naming the entry, in the
+    settings and in the step."""
+    from cfpd_foam import config as cfgmod
+    from cfpd_foam.simulate import run_hydro
+
+    (tmp_path / "constant").mkdir()
+    (tmp_path / "system").mkdir()
+    (tmp_path / "constant" / "transportProperties").write_text(
+        "transportModel Newtonian;\nnu [0 2 -1 0 0 0 0] 1e-06;\n")
+    on = {"hydrodynamics.enabled": "true", "hydrodynamics.level": "FTS"}
+    cfg = cfgmod.load_config(tmp_path, on)
+    assert run_hydro(cfg, np.full(10, SCHEME_OVERDAMPED), 0.0, {}).options.level == "FTS"
+    with pytest.raises(cfgmod.ConfigError, match="'hydrodynamics.level': 301 particles"):
+        run_hydro(cfg, np.full(301, SCHEME_OVERDAMPED), 0.0, {})
+    with pytest.raises(cfgmod.ConfigError, match="hydrodynamics.level"):
+        cfgmod.load_config(tmp_path, {**on, "hydrodynamics.level": "FTX"})
     with pytest.raises(ValueError, match="expected one of"):
         HydroOptions(level="FTX")
     n = HydroOptions().fts_max_n + 1
