@@ -448,3 +448,18 @@ def fts_reduce(m11: np.ndarray, e: np.ndarray | None = None) -> tuple:
     else:
         u_e = -mfs @ cho_solve(c, np.asarray(e, dtype=np.float64).reshape(-1))
     return m_eff, u_e
+
+
+def fts_reduced_times(m11: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M_eff v = M_FF v - M_FS M_SS^-1 M_SF v (6N,) for an FTS grand mobility m11
+    (11N, 11N) and v (6N,), without forming M_eff (one Cholesky factor of M_SS and two
+    triangular solves: the random finite difference's products)."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    n = m11.shape[0] // NC
+    idx = np.arange(NC * n).reshape(n, NC)
+    f = idx[:, :6].reshape(-1)
+    s = idx[:, 6:].reshape(-1)
+    mfs = m11[np.ix_(f, s)]
+    y = cho_solve(cho_factor(m11[np.ix_(s, s)], lower=True), mfs.T @ v)
+    return m11[np.ix_(f, f)] @ v - mfs @ y

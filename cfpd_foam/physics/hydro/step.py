@@ -186,16 +186,7 @@ def _far_mobility(pos, a, mu, scale, level, e5):
     (velocity, strain) rows and columns, which gives S M_eff S and S U_E."""
     if level == "FT":
         return _scaled_dense(pos, a, mu, scale), np.zeros(6 * pos.shape[0])
-    n = pos.shape[0]
-    m11 = rpy_fts.fts_mobility(pos, a, mu)
-    if scale is not None:
-        s11 = np.zeros((n, rpy_fts.NC, rpy_fts.NC))
-        s11[:, :6, :6] = scale
-        s11[:, 6:, 6:] = np.eye(5)
-        m4 = np.einsum("iab,ibjc->iajc", s11, m11.reshape(n, rpy_fts.NC, n, rpy_fts.NC))
-        m4 = np.einsum("iajc,jdc->iajd", m4, s11)
-        m11 = np.ascontiguousarray(m4.reshape(rpy_fts.NC * n, rpy_fts.NC * n))
-    return rpy_fts.fts_reduce(m11, e5)
+    return rpy_fts.fts_reduce(_fts_scaled(pos, a, mu, scale), e5)
 
 
 # displacement of the random finite difference of the lubricated drift, in radii
@@ -262,6 +253,25 @@ def _lubricated_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, dri
                      int(n_clamped))
 
 
+def _fts_scaled(pos, a, mu, scale):
+    """The 11N FTS grand mobility, congruence-scaled by diag(S, I) per sphere (or not)."""
+    n = pos.shape[0]
+    m11 = rpy_fts.fts_mobility(pos, a, mu)
+    if scale is not None:
+        s11 = np.zeros((n, rpy_fts.NC, rpy_fts.NC))
+        s11[:, :6, :6] = scale
+        s11[:, 6:, 6:] = np.eye(5)
+        m4 = np.einsum("iab,ibjc->iajc", s11, m11.reshape(n, rpy_fts.NC, n, rpy_fts.NC))
+        m4 = np.einsum("iajc,jdc->iajd", m4, s11)
+        m11 = np.ascontiguousarray(m4.reshape(rpy_fts.NC * n, rpy_fts.NC * n))
+    return m11
+
+
+def _fts_times(pos, a, mu, scale, v):
+    """M_eff v at the positions pos (the random finite difference's products)."""
+    return rpy_fts.fts_reduced_times(_fts_scaled(pos, a, mu, scale), v)
+
+
 def _fts_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi, amp, dt,
               kT, op, n_contacts, w_rfd, e5):
     """The step at the FTS level (dense): U = U_inf + M_eff F + U_E, the Brownian
@@ -275,8 +285,7 @@ def _fts_step(pos, a, mu, scale, force, torque, u_fluid, omega_fluid, drift, xi,
     ang = omega_fluid + det[:, 3:]
     if kT > 0.0:
         noise = amp * (cholesky_factor(m) @ xi.reshape(-1)).reshape(n, 6)
-        rfd = _rfd_drift(lambda p, v: _far_mobility(p, a, mu, scale, "FTS", None)[0] @ v,
-                         pos, a, kT, w_rfd)
+        rfd = _rfd_drift(lambda p, v: _fts_times(p, a, mu, scale, v), pos, a, kT, w_rfd)
         vel = vel + rfd[:, :3]
         ang = ang + rfd[:, 3:]
         method = "cholesky"
