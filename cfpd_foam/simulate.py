@@ -224,6 +224,7 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                                             (wall_ptr, wall_idx) if soft_walls else None),
                       cyclic=case.cyclic_table())
     check_contact_time_step(cfg, particles.m)
+    check_contact_friction(cfg)
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -330,6 +331,19 @@ def check_contact_time_step(cfg: cfgmod.TrackConfig, m: np.ndarray) -> None:
                                 f"'{section}.{name}.stiffness'")
             except ValueError as exc:
                 raise cfgmod.ConfigError(str(exc)) from None
+
+
+def check_contact_friction(cfg: cfgmod.TrackConfig) -> None:
+    """A ConfigError naming the entries when a soft contact has friction (``friction`` >
+    0: torques on the spheres) but the run does not turn the particles (``rotation``)."""
+    for section, enabled in (("pairForces", cfg.pair_forces), ("wallForces", cfg.wall_forces)):
+        for name, values in enabled:
+            if name == "springDashpot" and float(values.get("friction", 0.0)) > 0.0 \
+                    and not cfg.rotation:
+                raise cfgmod.ConfigError(
+                    f"{cfg.source}: entries '{section}.{name}.friction' and 'rotation': "
+                    "contact friction turns the spheres (its torque), but rotation is off. "
+                    "Set 'rotation true', or 'friction 0'.")
 
 
 # the largest number of particles accepted with many-body hydrodynamics (an O(N^2) step)

@@ -1,5 +1,8 @@
 """Small blockMesh cases written from Python and solved with OpenFOAM (tests only).
 
+``octant_box``: a closed box with a solid octant (convex wall edges and a corner), fluid at
+rest.
+
 ``periodic_channel``: a plane channel, cyclic (translational) in x and z, no-slip walls
 at y = 0 and y = h, driven by OpenFOAM's ``meanVelocityForce`` (mean velocity Ubar), solved
 laminar with simpleFoam: plane Poiseuille flow u(y) = 6 Ubar (y/h)(1 - y/h).
@@ -119,5 +122,46 @@ boundaryField
     #includeEtc "caseDicts/setConstraintTypes"
     "(bottom|top)" { type zeroGradient; }
 }
+""")
+    return solve(case, end)
+
+
+def octant_box(case: Path, L: float = 1e-3, n: int = 4, end: int = 2) -> Path:
+    """Write and solve a closed box [0, 2L]^3 with its octant [L, 2L]^3 solid, in ``case``:
+    seven blocks of n^3 hexahedra, every boundary face in one ``walls`` patch, the fluid
+    at rest (simpleFoam converges at once).  The solid octant's corner (L, L, L) is a convex
+    corner of the wall, and its three edges from there convex edges."""
+    pts = [(i * L, j * L, k * L) for k in range(3) for j in range(3) for i in range(3)]
+
+    def v(i: int, j: int, k: int) -> int:
+        return i + 3 * j + 9 * k
+
+    blocks = []
+    for k in range(2):
+        for j in range(2):
+            for i in range(2):
+                if (i, j, k) == (1, 1, 1):
+                    continue
+                hexv = (v(i, j, k), v(i + 1, j, k), v(i + 1, j + 1, k), v(i, j + 1, k),
+                        v(i, j, k + 1), v(i + 1, j, k + 1), v(i + 1, j + 1, k + 1),
+                        v(i, j + 1, k + 1))
+                blocks.append(f"hex ({' '.join(map(str, hexv))}) ({n} {n} {n}) "
+                              "simpleGrading (1 1 1)")
+    verts = " ".join(f"({x} {y} {z})" for x, y, z in pts)
+    _write(case, "system/blockMeshDict", "dictionary", f"""scale 1;
+vertices ({verts});
+blocks ({' '.join(blocks)});
+boundary ();
+defaultPatch {{ name walls; type wall; }}
+""")
+    _write(case, "constant/transportProperties", "dictionary",
+           "transportModel Newtonian;\nnu 1e-6;\n")
+    _write(case, "0/U", "volVectorField", """dimensions [0 1 -1 0 0 0 0];
+internalField uniform (0 0 0);
+boundaryField { walls { type noSlip; } }
+""")
+    _write(case, "0/p", "volScalarField", """dimensions [0 2 -2 0 0 0 0];
+internalField uniform 0;
+boundaryField { walls { type zeroGradient; } }
 """)
     return solve(case, end)

@@ -311,13 +311,13 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
         # the pair and wall forces of the current state into interaction[:, :3]
         if active_pairs:
             npairs = pair_forces(pairs, r, v, am, m, fate, ids_o, step, interaction, work,
-                                 st)
+                                 st, omega=omega, dt=dt, J=setup.J)
             st["max_candidate_pairs"] = max(st["max_candidate_pairs"], npairs)
         elif walls is not None or verlet:
             interaction[:] = 0.0
         if walls is not None:
             nw = wall_forces(walls, mesh, setup.wall_ptr, setup.wall_idx, r, v, am, m, fate,
-                             cell, interaction, st)
+                             cell, interaction, st, omega=omega, ids=ids_o, dt=dt, J=setup.J)
             st["max_near_wall"] = max(st.get("max_near_wall", 0), nw)
 
     # velocity Verlet: the forces at the end of a step start the next one (also across

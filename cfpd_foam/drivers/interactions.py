@@ -36,6 +36,12 @@ from ..physics.pairs.accumulate import sum_pair_forces
 from ..physics.pairs.base import pair_terms, wall_terms
 from ..physics.pairs.cells import candidate_pairs
 from ..physics.pairs.contact import resolve_in_list
+from ..physics.pairs.friction import (
+    sum_contact_forces,
+    tangential_force,
+    tangential_mass,
+)
+from ..physics.pairs.springdashpot import spring_dashpot_wall_kernel
 from ..rng import normal_s
 
 MAX_WALK = 10000
@@ -51,6 +57,9 @@ class PairSetup:
     pars: tuple[np.ndarray, ...]
     reach: float
     seed: int
+    # the soft contact's tangential history between steps (``physics.pairs.friction``):
+    # "key" (H,) int64 sorted pair keys, "xi" (H, 3) their tangential displacements [m]
+    state: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -68,6 +77,9 @@ class WallForceSetup:
     reach: float
     wall_ptr: np.ndarray | None = None
     wall_idx: np.ndarray | None = None
+    # the soft wall contact's tangential history: "id" (H,) sorted particle ids, "nrm"
+    # (H, 3) the wall normals and "xi" (H, 3) the tangential displacements [m]
+    state: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 # the nearest point of a face is the foot of the perpendicular when the direction to it
@@ -165,8 +177,91 @@ def sum_wall_forces(kernel, par, wall_ptr, wall_idx, bface_xyz, cell, r, v, a, m
     return cnt
 
 
+@nb.njit(cache=True)
+def sum_wall_contacts(par, wall_ptr, wall_idx, bface_xyz, cell, r, v, omega, a, m, J, ids,
+                      active, dt, hist_id, hist_nrm, hist_xi, new_id, new_nrm, new_xi, out,
+                      near):
+    """The soft wall contact (``springDashpot``) with friction: add the normal force
+    (``spring_dashpot_wall_kernel``) and the tangential force and torque
+    (``friction.tangential_force``, lever arm d, the distance to the wall) of every
+    wall the sphere overlaps (``_wall_contacts``) to out (N, 6) [N, N m].
+
+    r, v, omega (N, 3) [m, m/s, rad/s]; a, m (N,); J = I / (m a^2); ids (N,) int64; dt [s].
+    hist_id (H,) sorted particle ids with hist_nrm, hist_xi (H, 3): the contacts of the
+    last call (a contact is the same wall again if its normal is within 10 degrees,
+    ``SAME_WALL_COS``); new_id (C,), new_nrm, new_xi (C, 3) receive this call's (C >= N
+    MAX_WALL_CONTACTS).  near (N,) as ``sum_wall_forces``.  Returns (particles with a wall
+    near, contacts written)."""
+    nrm = np.empty((MAX_WALL_CONTACTS, 3))
+    dist = np.empty(MAX_WALL_CONTACTS)
+    cnt = 0
+    nc = 0
+    nh = hist_id.shape[0]
+    fric = par[2] > 0.0
+    for i in range(r.shape[0]):
+        near[i] = -np.inf
+        if not active[i]:
+            continue
+        k = _wall_contacts(wall_ptr, wall_idx, bface_xyz, cell[i], r[i, 0], r[i, 1],
+                           r[i, 2], a[i], nrm, dist)
+        if k == 0:
+            continue
+        cnt += 1
+        h0 = np.searchsorted(hist_id, ids[i])
+        mt = tangential_mass(m[i], np.inf, J, np.inf)
+        for q in range(k):
+            h = dist[q] - a[i]
+            near[i] = max(near[i], -h / a[i])
+            nx, ny, nz = nrm[q, 0], nrm[q, 1], nrm[q, 2]
+            vn = v[i, 0] * nx + v[i, 1] * ny + v[i, 2] * nz
+            f = spring_dashpot_wall_kernel(par, a[i], h, m[i], vn)
+            out[i, 0] += f * nx
+            out[i, 1] += f * ny
+            out[i, 2] += f * nz
+            if not fric or h >= 0.0:
+                continue
+            d = dist[q]
+            wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
+            gx = v[i, 0] - d * (wy * nz - wz * ny)
+            gy = v[i, 1] - d * (wz * nx - wx * nz)
+            gz = v[i, 2] - d * (wx * ny - wy * nx)
+            xx = xy = xz = 0.0
+            hh = h0
+            while hh < nh and hist_id[hh] == ids[i]:
+                if (hist_nrm[hh, 0] * nx + hist_nrm[hh, 1] * ny + hist_nrm[hh, 2] * nz
+                        > SAME_WALL_COS):
+                    xx, xy, xz = hist_xi[hh, 0], hist_xi[hh, 1], hist_xi[hh, 2]
+                    break
+                hh += 1
+            tx, ty, tz, xx, xy, xz = tangential_force(par, -h, m[i], mt, nx, ny, nz, gx, gy,
+                                                      gz, xx, xy, xz, dt)
+            out[i, 0] += tx
+            out[i, 1] += ty
+            out[i, 2] += tz
+            # T = (-d n) x F_t
+            out[i, 3] -= d * (ny * tz - nz * ty)
+            out[i, 4] -= d * (nz * tx - nx * tz)
+            out[i, 5] -= d * (nx * ty - ny * tx)
+            if nc < new_id.shape[0]:
+                new_id[nc] = ids[i]
+                new_nrm[nc, 0], new_nrm[nc, 1], new_nrm[nc, 2] = nx, ny, nz
+                new_xi[nc, 0], new_xi[nc, 1], new_xi[nc, 2] = xx, xy, xz
+                nc += 1
+    return cnt, nc
+
+
+def _sorted_history(state: dict, names: tuple[str, ...], key: np.ndarray, cnt: int,
+                    **arrays: np.ndarray) -> None:
+    """Keep the first cnt entries of key and arrays in state, sorted by key (stable)."""
+    o = np.argsort(key[:cnt], kind="stable")
+    state[names[0]] = np.ascontiguousarray(key[:cnt][o])
+    for name, arr in arrays.items():
+        state[name] = np.ascontiguousarray(arr[:cnt][o])
+
+
 def wall_forces(walls: WallForceSetup, mesh, wall_ptr, wall_idx, r, v, a, m, fate, cell,
-                out: np.ndarray, stats: dict | None = None) -> int:
+                out: np.ndarray, stats: dict | None = None, omega: np.ndarray | None = None,
+                ids: np.ndarray | None = None, dt: float = 0.0, J: float = 0.4) -> int:
     """Add the wall terms' forces [N] to out (N, 6) (columns 0-2) of every ACTIVE particle
     within their reach of a wall face of its tet's wall list (walls.wall_ptr / wall_idx,
     else the run's wall_ptr / wall_idx: the deposit and rebound patches), for centres r
@@ -174,7 +269,12 @@ def wall_forces(walls: WallForceSetup, mesh, wall_ptr, wall_idx, r, v, a, m, fat
     distance to the wall minus the radius (Eqs. 37-40), for each wall the sphere is near
     (a corner: two or three; ``_wall_contacts``).  With ``stats``, its
     "max_wall_overlap" becomes the largest overlap -gap / a seen.  Returns how many
-    particles felt a wall."""
+    particles felt a wall.
+
+    The soft contact (``springDashpot``) with friction also needs the spins omega (N, 3)
+    [rad/s], the ids (N,), the time step dt [s] and J = I / (m a^2): it adds the
+    tangential force and its torque (columns 3-5) and keeps each contact's tangential
+    history in walls.state."""
     if not walls.names:
         return 0
     if walls.wall_ptr is not None:
@@ -184,6 +284,28 @@ def wall_forces(walls: WallForceSetup, mesh, wall_ptr, wall_idx, r, v, a, m, fat
     reg = wall_terms()
     cnt = 0
     for name, par in zip(walls.names, walls.pars, strict=True):
+        if name == "springDashpot" and par[2] > 0.0:
+            if omega is None or ids is None or dt <= 0.0:
+                raise ValueError("wall_forces: the frictional wall contact needs omega, ids "
+                                 "and dt")
+            st = walls.state
+            n = a.shape[0]
+            cap = MAX_WALL_CONTACTS * n
+            if st.get("cap", 0) < cap:
+                st["new_id"] = np.empty(cap, dtype=np.int64)
+                st["new_nrm"] = np.empty((cap, 3))
+                st["new_xi"] = np.empty((cap, 3))
+                st["cap"] = cap
+            hid = st.get("id", np.zeros(0, dtype=np.int64))
+            cnt, nc = sum_wall_contacts(par, wall_ptr, wall_idx, mesh.bface_xyz, cell, r, v,
+                                        omega, a, m, float(J),
+                                        np.ascontiguousarray(ids, np.int64), active,
+                                        float(dt), hid, st.get("nrm", np.zeros((0, 3))),
+                                        st.get("xi", np.zeros((0, 3))), st["new_id"],
+                                        st["new_nrm"], st["new_xi"], out, near)
+            _sorted_history(st, ("id",), st["new_id"], nc, nrm=st["new_nrm"],
+                            xi=st["new_xi"])
+            continue
         cnt = sum_wall_forces(reg[name].kernel, par, wall_ptr, wall_idx, mesh.bface_xyz,
                               cell, r, v, a, m, active, walls.reach, out, near)
     if stats is not None and cnt:
@@ -333,26 +455,50 @@ def max_pair_overlap(r, a, I, J):
 
 def pair_forces(pairs: PairSetup, r: np.ndarray, v: np.ndarray, a: np.ndarray,
                 m: np.ndarray, fate: np.ndarray, ids: np.ndarray, step: int,
-                out: np.ndarray, work: np.ndarray, stats: dict | None = None) -> int:
-    """Set out (N, 6) to the pair forces [N] (columns 0-2; no pair torques) on every
-    ACTIVE particle for centres r, velocities v (N, 3) [m, m/s], radii a and masses m
-    (N,) [m, kg], at the run's step number ``step``; work is an (N, 3) scratch array.
-    With ``stats``, its "max_contact_overlap" becomes the largest overlap of two spheres
-    relative to a_i + a_j seen (the soft contact's).  Returns the number of candidate
-    pairs."""
+                out: np.ndarray, work: np.ndarray, stats: dict | None = None,
+                omega: np.ndarray | None = None, dt: float = 0.0, J: float = 0.4) -> int:
+    """Set out (N, 6) to the pair forces [N] (columns 0-2) and torques [N m] (columns 3-5,
+    the soft contact's friction only) on every ACTIVE particle for centres r, velocities
+    v (N, 3) [m, m/s], radii a and masses m (N,) [m, kg], at the run's step number
+    ``step``; work is an (N, 3) scratch array.  The soft contact (``springDashpot``) with
+    friction also needs the spins omega (N, 3) [rad/s], the time step dt [s] and
+    J = I / (m a^2), and keeps its tangential history in pairs.state.  With ``stats``,
+    its "max_contact_overlap" becomes the largest overlap of two spheres relative to
+    a_i + a_j seen (the soft contact's).  Returns the number of candidate pairs."""
     out[:] = 0.0
     if not pairs.names:
         return 0
     active = fate == ACTIVE
-    I, J = candidate_pairs(r, a, active, pairs.reach)
+    I, J_ = candidate_pairs(r, a, active, pairs.reach)
     work[:] = 0.0
     reg = pair_terms()
     for name, par in zip(pairs.names, pairs.pars, strict=True):
-        sum_pair_forces(reg[name].kernel, par, r, v, a, m, I, J, pairs.seed, step, work, ids)
+        if name == "springDashpot":
+            st = pairs.state
+            fric = par[2] > 0.0
+            if fric and (omega is None or dt <= 0.0):
+                raise ValueError("pair_forces: the frictional contact needs omega and dt")
+            if fric and ids.size and int(ids.max()) >= 2**31:
+                raise ValueError("pair_forces: particle ids must be < 2^31 (history keys)")
+            np_ = I.shape[0]
+            if st.get("cap", -1) < np_:
+                st["new_key"] = np.empty(max(np_, 16), dtype=np.int64)
+                st["new_xi"] = np.empty((max(np_, 16), 3))
+                st["cap"] = max(np_, 16)
+            nc = sum_contact_forces(par, r, v, omega if omega is not None else v, a, m,
+                                    float(J), np.ascontiguousarray(ids, np.int64), I, J_,
+                                    float(dt), st.get("key", np.zeros(0, dtype=np.int64)),
+                                    st.get("xi", np.zeros((0, 3))), st["new_key"],
+                                    st["new_xi"], work, out[:, 3:])
+            if fric:
+                _sorted_history(st, ("key",), st["new_key"], nc, xi=st["new_xi"])
+            continue
+        sum_pair_forces(reg[name].kernel, par, r, v, a, m, I, J_, pairs.seed, step, work,
+                        ids)
     out[:, :3] = work
     if stats is not None and "springDashpot" in pairs.names:
         stats["max_contact_overlap"] = max(stats.get("max_contact_overlap", 0.0),
-                                           float(max_pair_overlap(r, a, I, J)))
+                                           float(max_pair_overlap(r, a, I, J_)))
     return int(I.shape[0])
 
 

@@ -25,14 +25,18 @@ The force is not clipped at zero: at the end of a contact the dashpot pulls slig
 (clipping makes the effective e larger; Schwager & Poschel 2007).  A resting contact
 carries its load with an overlap delta = F / k, e.g. m g / k for a bead on the floor.
 
-Tangential friction is not modelled (the spheres are frictionless): no tangential force,
-no torque.
+Tangential friction (``friction`` mu > 0): the Cundall-Strack tangential spring and dashpot
+with the Coulomb limit mu k delta, and the torques on both spheres (``friction``), tuned
+so that a collision gives the rough-sphere model of Walton (tangential restitution
+``tangentialRestitution`` for a sticking contact, Coulomb sliding otherwise).  mu = 0:
+frictionless, no torque.
 
 Time step: the contact is resolved by the integrator only if dt <= t_c / STEPS_PER_CONTACT
 (``check_time_step``; t_c is smallest for the lightest pair, m_eff = m_min / 2, and for a
 wall m_eff = m_min).
 
-Parameters are packed as (k [N/m], zeta); the kernels get the masses to form gamma.
+Parameters are packed as (k [N/m], zeta, mu, zeta_t); the kernels get the masses to form
+gamma.
 """
 
 from __future__ import annotations
@@ -130,6 +134,13 @@ def _params(who: str) -> tuple[Param, ...]:
         Param("restitution", None, "", f"normal restitution e in (0, 1] of the {who} "
               "contact; sets the dashpot (damping ratio -ln e / sqrt(pi^2 + ln^2 e))",
               number(0.0, hi=1.0)),
+        Param("friction", "0", "", f"Coulomb friction coefficient mu >= 0 of the {who} "
+              "contact (tangential spring and dashpot limited to mu k delta, torques on the "
+              "spheres); 0: frictionless", number(0.0, strict=False)),
+        Param("tangentialRestitution", "-0.4", "", "tangential restitution e_t in [-1, 0) "
+              f"of a {who} contact that sticks (g_t' = e_t g_t; -1 perfectly rough; "
+              "Walton's beta_0 = -e_t); sets the tangential dashpot; used when friction > 0",
+              number(-1.0, strict=False, hi=0.0)),
     )
 
 
@@ -138,13 +149,22 @@ def _pack(entry: str, values) -> np.ndarray:
     if not 0.0 < e <= 1.0:
         raise ValueError(f"{entry}.restitution: expected a number in (0, 1] (e = 0 is the "
                          f"critically damped limit, whose contact never ends); got {e:g}")
-    return np.array([float(values["stiffness"]), damping_ratio(e)])
+    mu = float(values.get("friction", 0.0))
+    et = float(values.get("tangentialRestitution", -0.4))
+    if mu < 0.0:
+        raise ValueError(f"{entry}.friction: expected a number >= 0; got {mu:g}")
+    if not -1.0 <= et < 0.0:
+        raise ValueError(f"{entry}.tangentialRestitution: expected a number in [-1, 0) (the "
+                         "sticking contact's tangential velocity reverses; 0 would be the "
+                         f"critically damped limit); got {et:g}")
+    return np.array([float(values["stiffness"]), damping_ratio(e), mu, damping_ratio(-et)])
 
 
 class SpringDashpot(PairTerm):
     name = "springDashpot"
     help = ("soft-sphere contact (DEM): linear spring k delta and dashpot from the "
-            "restitution e (Cundall-Strack 1979), frictionless; replaces the collisions")
+            "restitution e (Cundall-Strack 1979), tangential spring with Coulomb friction mu "
+            "(Walton's rough spheres); replaces the collisions")
     models = ("inertial",)
     params = _params("sphere-sphere")
     kernel = spring_dashpot_kernel
@@ -152,7 +172,7 @@ class SpringDashpot(PairTerm):
 
     @classmethod
     def pack(cls, values, ctx: RunContext, dt: float) -> np.ndarray:
-        """(2,): k [N/m], zeta."""
+        """(4,): k [N/m], zeta, mu, zeta_t."""
         return _pack(f"pairForces.{cls.name}", values)
 
     @classmethod
@@ -164,7 +184,8 @@ class SpringDashpot(PairTerm):
 class SpringDashpotWall(WallTerm):
     name = "springDashpot"
     help = ("soft-sphere contact with the rebound walls (DEM): linear spring and dashpot "
-            "at the exact wall distance; replaces the walls' rebound")
+            "at the exact wall distance, friction as the pair contact; replaces the walls' "
+            "rebound")
     models = ("inertial",)
     params = _params("sphere-wall")
     kernel = spring_dashpot_wall_kernel
@@ -172,7 +193,7 @@ class SpringDashpotWall(WallTerm):
 
     @classmethod
     def pack(cls, values, ctx: RunContext, dt: float) -> np.ndarray:
-        """(2,): k [N/m], zeta."""
+        """(4,): k [N/m], zeta, mu, zeta_t."""
         return _pack(f"wallForces.{cls.name}", values)
 
     @classmethod
