@@ -408,14 +408,20 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
             else:
                 lb = wall_gap_bound(wall_ptr, wall_idx, bface_normal, wall_bounds, c,
                                     rx, ry, rz)
-                if lb > a:
+                # no wall within a of the end nor of the path to it (the distance is
+                # 1-Lipschitz along the path)
+                step = math.sqrt((rx - ox0) ** 2 + (ry - oy0) ** 2 + (rz - oz0) ** 2)
+                if lb > a + step:
                     # no contact; the bound renews the skin without the exact search
                     gap = min(lb, wall_reach) - a
                 else:
                     res, p, d, c, rx, ry, rz, vx, vy, vz, wx, wy, wz, nreb = wall_contact(
                         geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal,
                         bface_patch, patch_action, patch_en, patch_et, c, rx, ry, rz,
-                        vx, vy, vz, wx, wy, wz, a, J, sch)
+                        vx, vy, vz, wx, wy, wz, a, J, sch,
+                        # the step's path, unless a face crossing already bent it
+                        ox0 if n_reb == 0 else rx, oy0 if n_reb == 0 else ry,
+                        oz0 if n_reb == 0 else rz)
                     n_reb += nreb
                     if res == CONTACT_DEPOSITED:
                         fate = DEPOSITED

@@ -11,7 +11,13 @@ kernels dispatch on the code.  Two events reach a patch:
   velocity reflected specularly: an inflow patch, where the fluid upstream carries a
   particle that diffused back across it into the domain again);
 * the sphere's surface touches a wall face while its centre is inside
-  (``wall_contact``, finite size; only deposit and rebound patches are walls).
+  (``wall_contact``, finite size; only deposit and rebound patches are walls).  A rebound
+  wall is met as an event during the step (``first_wall_touch``): the first point of the
+  centre's straight path at distance a from a rebound face — its interior, an edge or a
+  corner — gives the contact normal from the nearest point of the face (the edge or the
+  vertex for a sphere hitting a convex edge or corner, not a face plane), the collision
+  rule (Eqs. 51-56) acts there, and the rest of the step goes on at the new velocity
+  (mirrored about the normal for an overdamped particle).
 
 A cyclic patch (action ``particles.CYCLIC``, given to every ``cyclic`` and ``cyclicAMI``
 patch) hands the particle to its partner (``cyclic_crossing``): the crossing point and
@@ -32,7 +38,7 @@ import numba as nb
 from ..collide import wall_rebound
 from ..integrators.ou import SCHEME_EXACT, SCHEME_TRACER, SCHEME_VERLET
 from ..integrators.quaternion import quat_mul
-from ..mesh import BARY_TOL, WALK_INSIDE, bary, nearest_wall, walk
+from ..mesh import BARY_TOL, WALK_INSIDE, bary, closest_point_triangle, nearest_wall, walk
 from ..particles import DEPOSIT, ESCAPE, REBOUND
 
 # face_crossing results
@@ -91,14 +97,112 @@ def face_crossing(action, e_n, e_t, scheme, a, J, rx, ry, rz, x1, y1, z1, tc, nx
             vx, vy, vz, wx, wy, wz)
 
 
+# bisection steps of the touch search (2^-50 of the step)
+TOUCH_ITERS = 50
+
+
+@nb.njit(cache=True, inline="always")
+def _gap(tri, sx, sy, sz, dx, dy, dz, s, a):
+    """f(s) = |p(s) - q(s)| - a, p(s) = start + s d, q the nearest point of tri; returns
+    (f, the direction (p - q) . d, q)."""
+    px, py, pz = sx + s * dx, sy + s * dy, sz + s * dz
+    qx, qy, qz = closest_point_triangle(px, py, pz, tri)
+    ux, uy, uz = px - qx, py - qy, pz - qz
+    d = math.sqrt(ux * ux + uy * uy + uz * uz)
+    return d - a, ux * dx + uy * dy + uz * dz, qx, qy, qz
+
+
+@nb.njit(cache=True)
+def first_wall_touch(wall_ptr, wall_idx, bface_xyz, bface_normal, bface_patch, patch_action,
+                     c, sx, sy, sz, ex, ey, ez, a):
+    """The first contact of a sphere of radius a [m] whose centre moves straight from s to
+    e [m] with a rebound face of tet c's wall list: the smallest t in [0, 1] at which the
+    distance from the centre to a face is a while approaching it.
+
+    The distance from a point moving on a line to a triangle (a convex set) is a convex
+    function of t, so for each face: approaching at t = 0 and within a: t = 0; else, if
+    the end is within a, the one root by bisection; else, if the path passes nearer (the
+    distance's slope changes sign), the minimum by bisection on the slope and the root
+    before it.  A face whose plane is farther than a from both ends is skipped.  The
+    returned t is the bracket's end outside the contact (distance >= a).
+
+    Returns (t, face or -1, nearest point q (3) on that face at t).
+    """
+    dx, dy, dz = ex - sx, ey - sy, ez - sz
+    best = 2.0
+    bf = -1
+    bqx = bqy = bqz = 0.0
+    if dx == 0.0 and dy == 0.0 and dz == 0.0:
+        return best, bf, bqx, bqy, bqz
+    for j in range(wall_ptr[c], wall_ptr[c + 1]):
+        f = wall_idx[j]
+        if patch_action[bface_patch[f]] != REBOUND:
+            continue
+        tri = bface_xyz[f]
+        nx, ny, nz = bface_normal[f, 0], bface_normal[f, 1], bface_normal[f, 2]
+        h0 = (sx - tri[0]) * nx + (sy - tri[1]) * ny + (sz - tri[2]) * nz
+        h1 = (ex - tri[0]) * nx + (ey - tri[1]) * ny + (ez - tri[2]) * nz
+        if min(h0, h1) > a or max(h0, h1) < -a:
+            continue
+        f0, g0, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, 0.0, a)
+        if f0 <= 1e-12 * a:
+            if g0 < 0.0 and best > 0.0:
+                best, bf, bqx, bqy, bqz = 0.0, f, qx, qy, qz
+            continue
+        if g0 >= 0.0:
+            continue                       # convex and not decreasing: no contact
+        f1, g1, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, 1.0, a)
+        hi = 1.0
+        if f1 > 0.0:
+            if g1 <= 0.0:
+                continue                   # still approaching at the end, not within a
+            # the nearest approach: where the slope changes sign
+            lo, up = 0.0, 1.0
+            for _ in range(TOUCH_ITERS):
+                mid = 0.5 * (lo + up)
+                fm, gm, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, mid, a)
+                if fm <= 0.0:
+                    up = mid
+                    break
+                if gm < 0.0:
+                    lo = mid
+                else:
+                    up = mid
+            fm, gm, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, up, a)
+            if fm > 0.0:
+                continue
+            hi = up
+        if hi >= best:
+            continue
+        lo = 0.0
+        for _ in range(TOUCH_ITERS):
+            mid = 0.5 * (lo + hi)
+            fm, gm, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, mid, a)
+            if fm > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        if lo < best:
+            fm, gm, qx, qy, qz = _gap(tri, sx, sy, sz, dx, dy, dz, lo, a)
+            best, bf, bqx, bqy, bqz = lo, f, qx, qy, qz
+    return best, bf, bqx, bqy, bqz
+
+
 @nb.njit(cache=True)
 def wall_contact(geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal, bface_patch,
                  patch_action, patch_en, patch_et, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
-                 a, J, scheme):
+                 a, J, scheme, ox, oy, oz):
     """Finite size: the sphere of radius a [m] at r in tet c against the wall faces listed
     for c (``mesh.wall_candidates``).  A deposit wall within a collects it; a rebound wall
     pushes the centre to 2a - d from the nearest point (to exactly a in a corner where that
     point is outside), with the collision rule applied if it approaches (exact scheme).
+
+    First the rebound walls as events along the step's path from o (the start of the
+    step, [m]; o = r: none) to r (``first_wall_touch``, up to 4 contacts, e.g. in a
+    corner): at the touch point the velocity and spin take the collision rule with the
+    normal from the face's nearest point, and the rest of the path goes on at the new
+    velocity (exact for a straight flight; an overdamped particle's is mirrored).
+    Then the overlaps left at the end (a sphere that started overlapping).
 
     Returns (status, patch, d, c, r, v, w, rebounds): status CONTACT_*; patch the wall's
     patch (deposit); d [m] the nearest-wall distance at the returned position, or -1 if
@@ -109,6 +213,56 @@ def wall_contact(geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal, b
     p = -1
     d = math.inf
     rebounds = 0
+    sx, sy, sz = ox, oy, oz
+    for _k in range(4):
+        t, wf, qx, qy, qz = first_wall_touch(wall_ptr, wall_idx, bface_xyz, bface_normal,
+                                             bface_patch, patch_action, c, sx, sy, sz,
+                                             rx, ry, rz, a)
+        if wf < 0:
+            break
+        p = bface_patch[wf]
+        # the touch point, the normal from the face's nearest point, the mirrored rest
+        px, py, pz = sx + t * (rx - sx), sy + t * (ry - sy), sz + t * (rz - sz)
+        ux, uy, uz = px - qx, py - qy, pz - qz
+        dn = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if dn > 0.0:
+            nx, ny, nz = ux / dn, uy / dn, uz / dn
+        else:
+            nx, ny, nz = bface_normal[wf, 0], bface_normal[wf, 1], bface_normal[wf, 2]
+        # the rest of the path: for a particle with a velocity, the rest of the step at the
+        # new velocity (rest + (v' - v) |rest| / |v|: exact for a straight flight); for an
+        # overdamped one, mirrored about the normal
+        mx, my, mz = rx - px, ry - py, rz - pz
+        pen = mx * nx + my * ny + mz * nz
+        has_v = scheme == SCHEME_EXACT or scheme == SCHEME_VERLET
+        vn = vx * nx + vy * ny + vz * nz
+        if has_v and vn < 0.0:
+            ux, uy, uz, wx, wy, wz = wall_rebound(vx, vy, vz, wx, wy, wz, nx, ny, nz, a,
+                                                  patch_en[p], patch_et[p], J)
+            sp = math.sqrt(vx * vx + vy * vy + vz * vz)
+            tr = math.sqrt(mx * mx + my * my + mz * mz) / sp
+            mx += (ux - vx) * tr
+            my += (uy - vy) * tr
+            mz += (uz - vz) * tr
+            vx, vy, vz = ux, uy, uz
+        elif pen < 0.0:
+            mx -= 2.0 * pen * nx
+            my -= 2.0 * pen * ny
+            mz -= 2.0 * pen * nz
+        x1, y1, z1 = px + mx, py + my, pz + mz
+        st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1, z1, MAX_WALK)
+        if st != WALK_INSIDE:
+            # the mirrored end is outside (a corner): stop at the touch point
+            x1, y1, z1 = px, py, pz
+            st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1, z1, MAX_WALK)
+            if st != WALK_INSIDE:
+                return (CONTACT_REJECTED, p, d, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
+                        rebounds)
+        c = c2
+        rx, ry, rz = x1, y1, z1
+        sx, sy, sz = px, py, pz
+        status = CONTACT_MOVED
+        rebounds += 1
     for _k in range(4):
         d, wf, qx, qy, qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, c, rx, ry, rz)
         if d > a:
