@@ -225,6 +225,7 @@ def _prepare(cfg: cfgmod.TrackConfig, case: LoadedCase) -> Job:
                       cyclic=case.cyclic_table())
     check_contact_time_step(cfg, particles.m)
     check_contact_friction(cfg)
+    check_stiff_force_time_step(cfg, particles.a, kT)
     slip = terminal_slip(cfg, particles) / drag_factor
     diag = diagnostics(cfg, particles, U, tau, slip, case)
     return Job(cfg, case, flow, particles, res, setup, diag)
@@ -331,6 +332,68 @@ def check_contact_time_step(cfg: cfgmod.TrackConfig, m: np.ndarray) -> None:
                                 f"'{section}.{name}.stiffness'")
             except ValueError as exc:
                 raise cfgmod.ConfigError(str(exc)) from None
+
+
+# a step's displacement may be at most this fraction of the Debye length
+STIFF_STEP_FRACTION = 0.2
+
+
+def check_stiff_force_time_step(cfg: cfgmod.TrackConfig, a: np.ndarray, kT: float) -> None:
+    """A ConfigError naming the entries unless deltaT resolves the DLVO terms' double
+    layer: the Brownian step sqrt(2 D dt) and the drift F dt / beta at the term's largest
+    repulsion (between minGap and maxGap) must both be <= STIFF_STEP_FRACTION x the Debye
+    length, for the smallest particle (radii a (N,) [m], thermal energy kT [J]).  A term
+    without a double layer (both potentials 0: van der Waals only) is not checked.
+
+    Why a cap and not sub-steps: the overdamped (Ermak-McCammon) and the exact OU updates
+    hold the force over the step, which is right when the force changes little over the
+    step's displacement; the double layer changes by e over a Debye length, and a
+    particle must not jump across a barrier of that width in one step.  Sub-stepping the
+    wall force alone would not help: the Brownian displacement that carries a particle
+    into the barrier is drawn once per step."""
+    if a.size == 0 or cfg.model == "tracer":
+        return
+
+    amin = float(a.min())
+    if amin <= 0.0:
+        return
+    beta = 6.0 * np.pi * cfg.fluid.mu * amin
+    dt = cfg.delta_t
+    ctx = RunContext(rho_f=cfg.fluid.rho, mu=cfg.fluid.mu, gravity=tuple(cfg.gravity),
+                     temperature=cfg.temperature)
+    for section, enabled, reg in (("pairForces", cfg.pair_forces, pair_terms()),
+                                  ("wallForces", cfg.wall_forces, wall_terms())):
+        for name, values in enabled:
+            psi2 = values.get("psiWall", values.get("psiOther", 0.0))
+            if name != "dlvo" or (float(values["psiParticle"]) == 0.0
+                                  and float(psi2) == 0.0):
+                continue        # no double layer (van der Waals only: it only attracts)
+            lam = float(values["debyeLength"])
+            lim = STIFF_STEP_FRACTION * lam
+            where = f"{cfg.source}: entries 'deltaT' and '{section}.{name}.debyeLength'"
+            diff = float(np.sqrt(2.0 * kT / beta * dt))
+            if diff > lim:
+                dt_max = lim**2 * beta / (2.0 * kT)
+                raise cfgmod.ConfigError(
+                    f"{where}: the Brownian step sqrt(2 D deltaT) = {diff:.3g} m of the "
+                    f"smallest particle (a = {amin:.3g} m) must be <= {STIFF_STEP_FRACTION:g} "
+                    f"x the Debye length ({lam:g} m) to resolve the double layer; set "
+                    f"deltaT <= {dt_max:.3g} s.")
+            par = reg[name].pack(values, ctx, dt)
+            hs = np.geomspace(float(values["minGap"]), float(values["maxGap"]), 400)
+            if section == "wallForces":
+                f = [reg[name].kernel(par, amin, h, 0.0, 0.0) for h in hs]
+            else:   # two smallest spheres, the force along the line of centres
+                f = [reg[name].kernel(par, amin, amin, 0.0, 0.0, 2 * amin + h, 2 * amin + h,
+                                      0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[2] for h in hs]
+            fmax = max(0.0, float(np.max(f)))
+            drift = fmax * dt / beta
+            if drift > lim:
+                raise cfgmod.ConfigError(
+                    f"{where}: the drift F deltaT / beta = {drift:.3g} m at the largest "
+                    f"repulsion ({fmax:.3g} N on a = {amin:.3g} m) must be <= "
+                    f"{STIFF_STEP_FRACTION:g} x the Debye length ({lam:g} m); set deltaT <= "
+                    f"{lim * beta / fmax:.3g} s.")
 
 
 def check_contact_friction(cfg: cfgmod.TrackConfig) -> None:
