@@ -6,20 +6,23 @@ overdamped Brownian steps, the floor a deposit wall).
 T = 1e-4 s (1000 steps of 1e-7 s):
 
 * no wall force: the diffusion-limited run.  Free diffusion towards an absorbing plane
-  deposits the fraction erfc(h0 / sqrt(4 D T)) = 0.29 by T (the engine's mobility has no
+  deposits the fraction erfc(h0 / sqrt(4 D T)) = 0.281 by T (the engine's mobility has no
   wall hindrance without ``hydrodynamics``); a walk checked at discrete steps sees the
   wall as if it were 0.5826 sqrt(2 D dt) farther (Siegmund's correction for a discretely
-  monitored barrier), which lowers it by 0.01.  With 400 particles the binomial sigma is
-  0.023; the test allows 3 sigma.
+  monitored barrier), which lowers it to 0.272.  With 400 particles the binomial sigma is
+  0.022; the test allows 3 sigma (measured 0.300, +1.3 sigma).
 * DLVO with equal potentials (-25 mV, Debye length 10 nm, A = 1e-20 J): the barrier is
-  far above kT (computed here from the term's energy, ~60 kT), and none deposits.
+  far above kT (computed here from the term's energy: 308 kT at a gap of 2.7 nm), and
+  none deposits (measured 0 of 400; the test asks for > 30 kT and none).
 * the barrier removed (the wall uncharged: the double layer attracts, HHF, and van der
-  Waals remains): at least as fast as the diffusion-limited run.
+  Waals remains): at least as fast as the diffusion-limited run (measured: all 400, the
+  attraction pulls them in).
 
 Time step: the overdamped (Ermak-McCammon / Euler-Maruyama) update holds the force over a
 step, so it resolves a force that changes over the Debye length only if a step's
 displacement is small against it: here the Brownian step sqrt(2 D dt) = 0.3 nm and the
-drift at the barrier's steepest repulsion F dt / beta <= 1.4 nm, against 10 nm.  The
+drift at the barrier's steepest repulsion F dt / beta = 0.8 nm, against 10 nm (the test
+asks for < 2 nm).  Without the wall term the barrier run deposits like the free one.  The
 engine caps deltaT at set-up to make that so (``simulate.check_stiff_force_time_step``).
 """
 
@@ -86,3 +89,27 @@ def test_dlvo_barrier_stops_deposition(channel_loaded):
     removed, _ = _run(channel_loaded, 0.0)
     assert removed >= free - 3 * sigma
     assert removed > 0.2
+
+
+def test_stiff_force_time_step_is_checked(channel_case):
+    """Set-up refuses a deltaT whose Brownian step or drift is above 0.2 Debye lengths,
+    naming the entries and the largest deltaT; a van der Waals-only term is not checked."""
+    from cfpd_foam import config as cfgmod
+    from cfpd_foam.simulate import check_stiff_force_time_step
+
+    a = np.full(3, A_P)
+    over = {"model": "brownian", "wallForces.dlvo.enabled": "true", "deltaT": "1e-5",
+            "endTime": "1e-4"}
+    cfg = cfgmod.load_config(channel_case, over)
+    with pytest.raises(cfgmod.ConfigError, match=r"entries 'deltaT' and 'wallForces\.dlvo"
+                       r"\.debyeLength'.*Brownian step.*set deltaT <= "):
+        check_stiff_force_time_step(cfg, a, KT)
+    check_stiff_force_time_step(cfgmod.load_config(channel_case, {**over, "deltaT": "1e-7"}),
+                                a, KT)
+    # the drift: a strongly charged pair of small Debye length at a step the noise allows
+    hot = {**over, "deltaT": "2e-8", "wallForces.dlvo.debyeLength": "2e-9",
+           "wallForces.dlvo.psiParticle": "-0.1", "wallForces.dlvo.psiWall": "-0.1"}
+    with pytest.raises(cfgmod.ConfigError, match="drift F deltaT / beta"):
+        check_stiff_force_time_step(cfgmod.load_config(channel_case, hot), a, KT)
+    vdw = {**over, "wallForces.dlvo.psiParticle": "0", "wallForces.dlvo.psiWall": "0"}
+    check_stiff_force_time_step(cfgmod.load_config(channel_case, vdw), a, KT)

@@ -167,3 +167,24 @@ def test_wall_collision_against_walton(channel_loaded, ratio):
     got = np.array([p.v[0], p.omega[0] * a[0]])
     expect[1] *= a[0]
     np.testing.assert_allclose(got, expect, rtol=0, atol=3e-3 * math.hypot(gn, gt))
+
+
+def test_friction_needs_rotation(channel_case):
+    """Contact friction with rotation off is refused at set-up, naming both entries; bad
+    friction parameters name the entry."""
+    from cfpd_foam import config as cfgmod
+    from cfpd_foam.simulate import check_contact_friction
+
+    over = {"pairForces.springDashpot.enabled": "true", "model": "inertial",
+            "pairForces.springDashpot.stiffness": "1", "pairForces.springDashpot.restitution":
+            "0.5", "pairForces.springDashpot.friction": "0.3", "rotation": "false"}
+    with pytest.raises(cfgmod.ConfigError, match=r"'pairForces\.springDashpot\.friction' and "
+                       r"'rotation'.*rotation true"):
+        check_contact_friction(cfgmod.load_config(channel_case, over))
+    check_contact_friction(cfgmod.load_config(channel_case, {**over, "rotation": "true"}))
+    vals = {"stiffness": 1.0, "restitution": 0.5, "friction": 0.3}
+    with pytest.raises(ValueError, match=r"wallForces\.springDashpot\.tangentialRestitution"):
+        SpringDashpotWall.pack({**vals, "tangentialRestitution": 0.0}, None, 1e-6)
+    with pytest.raises(ValueError, match=r"pairForces\.springDashpot\.friction"):
+        SpringDashpot.pack({**vals, "friction": -1.0, "tangentialRestitution": -0.5}, None,
+                           1e-6)
