@@ -112,8 +112,9 @@ def test_patch_handlers_on_aimed_particles():
     """One particle per handler, aimed at the zmax face from 2 um below it, moving 5 um
     in one step (exact scheme with tau_p = 1000 s: ballistic, v dt to 1e-9): escape stops
     at the crossing point with t_fate at the crossing; deposit leaves the sphere touching
-    the face; rebound and reflect mirror the rest of the step (centre at zmax - 3 um) and
-    reverse v_z (times e_n for rebound)."""
+    the face; rebound and reflect mirror the rest of the step (centre at zmax - 3 um; a
+    rebound 2a lower, mirrored where the sphere touched) and reverse v_z (times e_n for
+    rebound)."""
     side = SIDE
     mesh = box_mesh((4, 4, 4), (0, 0, 0), (side, side, side))
     P = mesh.points.shape[0]
@@ -141,7 +142,10 @@ def test_patch_handlers_on_aimed_particles():
             assert p.r[0, 2] == pytest.approx(side - 1e-7, abs=1e-12)
         else:
             assert p.fate[0] == ACTIVE
-            assert p.r[0, 2] == pytest.approx(side - 3e-6, abs=1e-11)
+            # rebound: mirrored in the plane a = 0.1 um inside the face (the sphere's
+            # touch); reflect (an inflow, no wall): in the face plane
+            mirror = side - 3e-6 - (2 * p.a[0] if action == REBOUND else 0.0)
+            assert p.r[0, 2] == pytest.approx(mirror, abs=1e-11)
             assert p.v[0, 2] == pytest.approx(-en * 5.0, rel=1e-6)
             assert st.stats[0, STAT_REBOUNDS] == 1
 

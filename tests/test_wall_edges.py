@@ -117,3 +117,48 @@ def test_a_grazing_pass_over_an_edge_is_a_contact(octant):
     assert np.linalg.norm(p.v[0] - v) > 0.5 * V        # it did rebound
     np.testing.assert_allclose(p.v[0], after[:3], rtol=0, atol=1e-9 * V)
     np.testing.assert_allclose(p.r[0], r_exp, rtol=0, atol=1e-9 * V * dt)
+
+
+def test_soft_sphere_fluid_keeps_its_energy_with_rebound_walls():
+    """Velocity Verlet, a soft-sphere fluid (Groot-Warren's DPD repulsion, no thermostat:
+    conservative, 648 spheres of radius 0.01 r_c at density 3, reduced units written as
+    SI) in a closed box whose walls rebound elastically (e = et = 1): over 10 time units at
+    dt = 0.01 the energy stays within 5 % (measured +2.2 %; with specular point walls,
+    `reflect`, +1.0 %).  A step here is 0.04, four radii, so centres cross the wall
+    faces: their path was mirrored in the face plane instead of the plane a inside it,
+    putting the sphere up to 2a too near the wall, and the fluid lost 14 % of its
+    energy."""
+    from cfpd_foam.drivers import PairSetup
+    from cfpd_foam.integrators import SCHEME_VERLET
+    from cfpd_foam.meshgen import box_mesh
+    from cfpd_foam.physics.pairs.accumulate import sum_pair_energy
+    from cfpd_foam.physics.pairs.cells import candidate_pairs
+    from cfpd_foam.physics.pairs.forces import DPDRepulsion
+
+    side, a, dt = 6.0, 0.01, 0.01
+    mesh = box_mesh((3, 3, 3), (0, 0, 0), (side, side, side))
+    npt = mesh.points.shape[0]
+    flow = build_flow(mesh, np.zeros((npt, 3)), np.zeros((npt, 3, 3)), 1.0, 1e-5)
+    n = int(3 * side**3)
+    r = np.random.default_rng(2).uniform(0.05 + a, side - 0.05 - a, (n, 3))
+    p = make_particles(r, np.full(n, a), np.full(n, 1.0 / (4 / 3 * np.pi * a**3)),
+                       locate(mesh, r), seed=2)
+    p.v[:] = np.random.default_rng(3).normal(size=(n, 3))
+    par = DPDRepulsion.pack({"a": 25.0, "rc": 1.0}, None, dt)
+    npatch = len(mesh.patch_names)
+    s = setup_run(mesh, p, dt=dt, mu=1e-5, rho_f=1.0, rotation=False, faxen=False,
+                  scheme=np.full(n, SCHEME_VERLET, np.int8), driver="lockstep",
+                  pairs=PairSetup(("dpdRepulsion",), (par,), 1.0, 7),
+                  patch_action=np.full(npatch, REBOUND, np.int8), patch_en=np.ones(npatch),
+                  patch_et=np.ones(npatch))
+
+    def energy():
+        I, J = candidate_pairs(p.r, p.a, np.ones(n, bool), 1.0)
+        return (0.5 * (p.m[:, None] * p.v**2).sum()
+                + sum_pair_energy(DPDRepulsion.energy, par, p.r, p.a, I, J))
+
+    e0 = energy()
+    advance(mesh, flow, p, s, int(round(10.0 / dt)))
+    assert np.all(p.fate == ACTIVE)
+    assert s.stats.sum() > 0
+    assert abs(energy() / e0 - 1.0) < 0.05

@@ -66,7 +66,8 @@ def face_crossing(action, e_n, e_t, scheme, a, J, rx, ry, rz, x1, y1, z1, tc, nx
     segment parameter tc; n is the face's unit normal pointing into the fluid.
 
     Returns (status, px, py, pz, ex, ey, ez, v', w'): for CROSS_CONTINUE the walk goes on
-    from p (just inside the crossing point) to the mirrored end e; for CROSS_ESCAPED p is
+    from p (just inside the crossing point) to the mirrored end e (rebound: mirrored in the
+    plane a inside the face, where a sphere of radius a touched it); for CROSS_ESCAPED p is
     the crossing point; for CROSS_DEPOSITED p is the centre of the sphere touching the
     face (crossing point + a n_in).  Velocities change only for rebound/reflect, and only
     for schemes with a velocity of their own (exact, tracer, verlet).
@@ -79,8 +80,14 @@ def face_crossing(action, e_n, e_t, scheme, a, J, rx, ry, rz, x1, y1, z1, tc, nx
     if action == DEPOSIT:
         return (CROSS_DEPOSITED, cx + a * nx, cy + a * ny, cz + a * nz, x1, y1, z1,
                 vx, vy, vz, wx, wy, wz)
-    # rebound or reflect: mirror the remaining displacement in the face plane
+    # rebound or reflect: mirror the remaining displacement in the face plane; a finite
+    # sphere rebounds where its surface touched, so in the plane a inside it (without
+    # that, a step longer than a moved the sphere up to 2 a too near the wall: with
+    # velocity Verlet and forces that pull particles off a wall, a soft-sphere fluid
+    # lost energy)
     pen = (x1 - cx) * nx + (y1 - cy) * ny + (z1 - cz) * nz
+    if action == REBOUND:
+        pen -= a
     x1 -= 2.0 * pen * nx
     y1 -= 2.0 * pen * ny
     z1 -= 2.0 * pen * nz
