@@ -33,7 +33,16 @@ from .interactions import (
     pair_forces,
     wall_forces,
 )
-from .kernels import C_NOISE, C_RE1, N_COEF, N_STATS, STAT_NAMES, order_by_cell, step_coefficients
+from .kernels import (
+    C_NOISE,
+    C_NOISE_R,
+    C_RE1,
+    N_COEF,
+    N_STATS,
+    STAT_NAMES,
+    order_by_cell,
+    step_coefficients,
+)
 
 DRIVERS = ("fused", "lockstep")
 
@@ -116,7 +125,10 @@ class RunSetup:
             raise ValueError("a run moves either tracers (scheme tracer) or finite particles, "
                              "not both")
         self.spec = spec_for(self.terms, bool(tracer.any()), self.rotation,
-                             self.schiller_naumann)
+                             self.schiller_naumann,
+                             tuple(int(k) for k in np.unique(self.scheme)),
+                             bool(self.coef[:, C_NOISE].any()),
+                             bool(self.coef[:, C_NOISE_R].any()))
         if self.interacting and self.driver != "lockstep":
             raise ValueError("pair forces and collisions need the lockstep driver")
         if self.interacting and tracer.any():
@@ -306,6 +318,9 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
     walls = setup.walls if setup.walls is not None and setup.walls.names else None
     verlet = bool(np.any(scheme == SCHEME_VERLET))
     active_pairs = pairs is not None and bool(pairs.names)
+    # whether any interaction force is added; if not, the kernel is given no rows
+    interacts = active_pairs or walls is not None or verlet or hydro is not None
+    none = np.zeros((0, 6))
 
     def forces(step: int) -> None:
         # the pair and wall forces of the current state into interaction[:, :3]
@@ -349,8 +364,9 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
                                                    + diag["n_lubrication_clamped"])
         if col is not None:
             r0 = r.copy()
-        k.lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell,
-                        fate, patch, t_fate, rng, gap, am, m, rho, scheme, t0 + s * dt, stats)
+        k.lockstep_step(M, F, B, R, par, fconst, coef, interaction if interacts else none,
+                        r, v, omega, q, cell, fate, patch, t_fate, rng, gap, am, m, rho,
+                        scheme, t0 + s * dt, stats)
         if col is not None:
             nc, worst, kept = collide_step(col, mesh, r0, r, v, omega, am, m, fate, cell, dt)
             st["pair_collisions"] += nc

@@ -12,6 +12,11 @@ NEEDS_GRAD = False
 TRACER_RUN = False
 ROTATION = True
 DRAG_SN = False
+SCH_EXACT = True
+SCH_OVERDAMPED = True
+SCH_VERLET = True
+NOISE = True
+NOISE_R = True
 
 
 @nb.njit(cache=True, inline="always")

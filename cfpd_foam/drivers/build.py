@@ -30,6 +30,7 @@ from types import ModuleType
 
 import numpy as np
 
+from ..integrators.ou import SCHEME_EXACT, SCHEME_OVERDAMPED, SCHEME_VERLET
 from ..physics.parts import ForceTerm, force_terms
 
 log = logging.getLogger(__name__)
@@ -42,14 +43,23 @@ _KEEP = 32
 class KernelSpec:
     """The structure a kernel build depends on: the force terms (registry names, in
     order), the number of packed parameters of each, whether the run moves tracers (RK4)
-    rather than finite particles, whether rotation is integrated, and whether the drag
-    is corrected per step (Schiller-Naumann, ``physics.resistance.schiller_naumann``)."""
+    rather than finite particles, whether rotation is integrated, whether the drag
+    is corrected per step (Schiller-Naumann, ``physics.resistance.schiller_naumann``),
+    which schemes of finite particles occur (exact OU, overdamped, velocity Verlet) and
+    whether any particle draws translational / rotational noise.  Only the paths a spec
+    allows are compiled; the defaults allow every scheme and the noise (a build for any
+    run of those terms)."""
 
     terms: tuple[str, ...]
     sizes: tuple[int, ...]
     tracer: bool = False
     rotation: bool = True
     drag_sn: bool = False
+    exact: bool = True
+    overdamped: bool = True
+    verlet: bool = True
+    noise: bool = True
+    noise_r: bool = True
 
     @property
     def needs_grad(self) -> bool:
@@ -68,8 +78,9 @@ def kernel_dir() -> Path:
 
 
 def assembly_source(spec: KernelSpec) -> str:
-    """Python source defining NEEDS_GRAD, TRACER_RUN, ROTATION, DRAG_SN, ``local_forces`` (the sum
-    of the kernels of the terms evaluated every step) and ``constant_forces`` (of the
+    """Python source defining the spec's switches (NEEDS_GRAD, TRACER_RUN, ROTATION,
+    DRAG_SN, SCH_EXACT, SCH_OVERDAMPED, SCH_VERLET, NOISE, NOISE_R), ``local_forces`` (the
+    sum of the kernels of the terms evaluated every step) and ``constant_forces`` (of the
     constant terms) for ``spec``; each kernel gets its part of ``par`` as a tuple."""
     reg = force_terms()
     lines = ["import numba as nb", ""]
@@ -78,7 +89,10 @@ def assembly_source(spec: KernelSpec) -> str:
         lines.append(f"from {fn.__module__} import {fn.__name__} as _term{k}")
     lines += ["", f"NEEDS_GRAD = {spec.needs_grad}", f"TRACER_RUN = {spec.tracer}",
               f"ROTATION = {spec.rotation and not spec.tracer}",
-              f"DRAG_SN = {spec.drag_sn and not spec.tracer}", ""]
+              f"DRAG_SN = {spec.drag_sn and not spec.tracer}",
+              f"SCH_EXACT = {spec.exact}", f"SCH_OVERDAMPED = {spec.overdamped}",
+              f"SCH_VERLET = {spec.verlet}", f"NOISE = {spec.noise}",
+              f"NOISE_R = {spec.noise_r and spec.rotation}", ""]
     offsets = np.concatenate([[0], np.cumsum(spec.sizes, dtype=int)]).astype(int)
     for fname, const in (("local_forces", False), ("constant_forces", True)):
         ks = [k for k, name in enumerate(spec.terms) if reg[name].constant == const]
@@ -107,7 +121,8 @@ def assembly_source(spec: KernelSpec) -> str:
 # terms and the many-body hydrodynamics run outside the kernels and are not here)
 _KERNEL_SOURCES = ("flow.py", "mesh.py", "particles.py", "collide.py", "rng.py",
                    "integrators/*.py", "physics/*.py", "physics/forces/*.py",
-                   "physics/resistance/*.py", "drivers/kernels.py", "drivers/prefetch.py")
+                   "physics/resistance/*.py", "drivers/kernels.py", "drivers/move.py",
+                   "drivers/prefetch.py")
 
 
 @lru_cache(maxsize=1)
@@ -198,11 +213,19 @@ def _prune(d: Path) -> None:
 
 
 def spec_for(terms: dict[str, object], tracer: bool = False, rotation: bool = True,
-             drag_sn: bool = False) -> KernelSpec:
+             drag_sn: bool = False, schemes: tuple[int, ...] | None = None,
+             noise: bool = True, noise_r: bool = True) -> KernelSpec:
     """The KernelSpec of a run's packed terms {name: (P,) parameter array}, for tracers
-    or finite particles, with or without rotation and the per-step drag correction."""
+    or finite particles, with or without rotation and the per-step drag correction;
+    schemes: the ``integrators.SCHEME_*`` codes that occur (None: any), noise / noise_r:
+    whether any particle draws translational / rotational noise."""
+    if tracer:
+        schemes, noise, noise_r = (), False, False
+    has = (lambda k: True) if schemes is None else (lambda k: k in schemes)
     return KernelSpec(tuple(terms), tuple(int(len(v)) for v in terms.values()), bool(tracer),
-                      bool(rotation) and not tracer, bool(drag_sn) and not tracer)
+                      bool(rotation) and not tracer, bool(drag_sn) and not tracer,
+                      has(SCHEME_EXACT), has(SCHEME_OVERDAMPED), has(SCHEME_VERLET),
+                      bool(noise), bool(noise_r) and bool(rotation))
 
 
 def term_class(name: str) -> type[ForceTerm]:

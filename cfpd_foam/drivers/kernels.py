@@ -41,13 +41,19 @@ import numpy as np
 from cfpd_foam.drivers.assembly_default import (
     DRAG_SN,
     NEEDS_GRAD,
+    NOISE,
+    NOISE_R,
     ROTATION,
+    SCH_EXACT,
+    SCH_OVERDAMPED,
+    SCH_VERLET,
     TRACER_RUN,
     constant_forces,
     local_forces,
 )
 
 # ASSEMBLY END
+from cfpd_foam.drivers.move import walk_move, wall_skin
 from cfpd_foam.drivers.prefetch import prefetch_row
 from cfpd_foam.flow import gradient_at, velocity_at
 from cfpd_foam.integrators.ou import (
@@ -61,27 +67,8 @@ from cfpd_foam.integrators.ou import (
 )
 from cfpd_foam.integrators.quaternion import rotate_quat
 from cfpd_foam.integrators.rk4 import rk4_velocity
-from cfpd_foam.mesh import (
-    BARY_TOL,
-    WALK_BOUNDARY,
-    WALK_INSIDE,
-    bary,
-    walk,
-    walk_from,
-    wall_gap_bound,
-)
-from cfpd_foam.particles import ACTIVE, CYCLIC, DEPOSITED, ESCAPED, INVALID
-from cfpd_foam.physics.boundaries import (
-    CONTACT_DEPOSITED,
-    CONTACT_REJECTED,
-    CROSS_CONTINUE,
-    CROSS_DEPOSITED,
-    CROSS_ESCAPED,
-    CYCLIC_MOVED,
-    cyclic_crossing,
-    face_crossing,
-    wall_contact,
-)
+from cfpd_foam.mesh import BARY_TOL, bary
+from cfpd_foam.particles import ACTIVE, INVALID
 from cfpd_foam.physics.resistance.schiller_naumann import schiller_naumann_factor
 from cfpd_foam.physics.resistance.stokes import self_resistance
 
@@ -99,8 +86,6 @@ C_MOB_R, C_RE1, C_RF1, C_RSRR, C_RSVR, C_RSVV, C_RSOD, C_NOISE_R = 8, 9, 10, 11,
 C_TAU, C_KTM = 16, 17   # tau_p [s] and kT/m [m^2/s^2]: the per-step drag correction (DRAG_SN)
 N_COEF = 18
 
-MAX_WALK = 10000
-MAX_BOUNCES = 8
 _ZERO9 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -157,10 +142,12 @@ def step_coefficients(scheme, a, m, inertia, drag_factor, mu, kT, dt, rotation,
             out[i, C_NOISE_R] = 1.0 if kTI > 0.0 else 0.0
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def constant_force_table(par, a, m, rho_p, rho_f, mu, out):
-    """out (N, 6): each particle's constant force and torque terms [N, N m]."""
-    for i in nb.prange(a.shape[0]):
+    """out (N, 6): each particle's constant force and torque terms [N, N m].  Serial: a
+    few ns per particle once per ``advance`` call, where a parallel loop would add its
+    compilation to every build."""
+    for i in range(a.shape[0]):
         f = constant_forces(par, a[i], m[i], rho_p[i], rho_f, mu, 0.0, 0.0, 0.0, 0.0, 0.0,
                             0.0, 0.0, 0.0, 0.0, _ZERO9)
         for k in range(6):
@@ -262,7 +249,7 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
     if TRACER_RUN:
         vx, vy, vz = ux, uy, uz
         dx, dy, dz = vx * dt, vy * dt, vz * dt
-    elif sch == SCHEME_VERLET:
+    elif SCH_VERLET and sch == SCHEME_VERLET:
         # velocity Verlet, first half: kick with the forces at the step's start, drift;
         # the driver gives the second half kick with the forces at the end
         h = cf[C_E1]
@@ -273,6 +260,16 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
             wx, wy, wz = wx + hr * tx, wy + hr * ty, wz + hr * tz
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, wx * dt, wy * dt, wz * dt)
     else:
+        # the run's schemes and noise are constants of the build (``drivers.build``): a
+        # scheme or a draw no particle of the run uses is not compiled
+        if SCH_EXACT and SCH_OVERDAMPED:
+            od = sch == SCHEME_OVERDAMPED
+        else:
+            od = SCH_OVERDAMPED
+        if NOISE:
+            noise = cf[C_NOISE] != 0.0
+        else:
+            noise = False
         mob = cf[C_MOB]
         e1, f1, s_rr, s_vr, s_vv, s_od = (cf[C_E1], cf[C_F1], cf[C_SRR], cf[C_SVR],
                                           cf[C_SVV], cf[C_SOD])
@@ -285,21 +282,23 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
             if fd != 1.0:
                 mob = mob / fd
                 tau_eff = cf[C_TAU] / fd
-                if sch == SCHEME_OVERDAMPED:
+                if od:
                     s_od = overdamped_coefficients(dt, tau_eff, cf[C_KTM])
                 else:
                     e1, f1, s_rr, s_vr, s_vv = ou_coefficients(dt, tau_eff, cf[C_KTM])
         gx, gy, gz = ux + fx * mob, uy + fy * mob, uz + fz * mob  # drift velocity w
         dx, dy, dz, vx, vy, vz, st_rng = ou_step(
-            gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_od,
-            sch == SCHEME_OVERDAMPED, cf[C_NOISE] != 0.0, st_rng)
+            gx, gy, gz, vx, vy, vz, dt, e1, f1, s_rr, s_vr, s_vv, s_od, od, noise, st_rng)
         if ROTATION:
+            if NOISE_R:
+                noise_r = cf[C_NOISE_R] != 0.0
+            else:
+                noise_r = False
             mob_r = cf[C_MOB_R]
             thx, thy, thz, wx, wy, wz, st_rng = ou_step(
                 ox + tx * mob_r, oy + ty * mob_r, oz + tz * mob_r, wx, wy, wz, dt,
                 cf[C_RE1], cf[C_RF1], cf[C_RSRR], cf[C_RSVR],
-                cf[C_RSVV], cf[C_RSOD], sch == SCHEME_OVERDAMPED,
-                cf[C_NOISE_R] != 0.0, st_rng)
+                cf[C_RSVV], cf[C_RSOD], od, noise_r, st_rng)
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
 
     # 2-D case: no motion normal to the plane (as OpenFOAM's constrainDisplacement)
@@ -317,115 +316,38 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
                 v_old[4], v_old[5], quat[0], quat[1], quat[2], quat[3], gap, st_rng,
                 INVALID, -1, t_now, 0, 0, 0, 0)
 
-    # ---- move: walk, patch actions at boundary faces
+    # ---- move: in the tet (most steps), or walk with the patch actions (``move``)
     x1, y1, z1 = rx + dx, ry + dy, rz + dz
     crossings = 0
-    done = False
     e0, e1, e2, e3 = bary(geo, c, x1, y1, z1)
-    stayed = min(min(e0, e1), min(e2, e3)) >= -BARY_TOL
-    if stayed:
+    if min(min(e0, e1), min(e2, e3)) >= -BARY_TOL:
         rx, ry, rz = x1, y1, z1
         l0, l1, l2, l3 = e0, e1, e2, e3
-        done = True
-    for _b in range(0 if done else MAX_BOUNCES):
-        if _b == 0:
-            # the barycentrics of start (l) and end (e) in c are known
-            st, c2, bf, tc, nc = walk_from(geo, neighbours, c, rx, ry, rz, x1, y1, z1,
-                                           l0, l1, l2, l3, e0, e1, e2, e3, MAX_WALK)
-        else:
-            st, c2, bf, tc, nc = walk(geo, neighbours, c, rx, ry, rz, x1, y1, z1, MAX_WALK)
-        if st != WALK_INSIDE and st != WALK_BOUNDARY:
-            # degenerate walk (cycling around an edge): continue from the tet it reached,
-            # which starts the face sequence elsewhere
-            n_retry += 1
-            crossings += nc
-            st, c2, bf, tc, nc = walk(geo, neighbours, c2, rx, ry, rz, x1, y1, z1,
-                                      4 * MAX_WALK)
-        crossings += nc
-        if st == WALK_INSIDE:
-            c = c2
-            rx, ry, rz = x1, y1, z1
-            done = True
-            break
-        if st != WALK_BOUNDARY:
-            n_rej += 1   # keep the old position
-            done = True
-            break
-        p = bface_patch[bf]
-        if patch_action[p] == CYCLIC:
-            # to the partner patch: the rest of the step continues there, transformed
-            (hit, c3, rx, ry, rz, x1, y1, z1, vx, vy, vz, wx, wy, wz, q0, q1, q2,
-             q3) = cyclic_crossing(geo, neighbours, cyc, bf, p, rx, ry, rz, x1, y1, z1, tc,
-                                   bface_normal[bf, 0], bface_normal[bf, 1],
-                                   bface_normal[bf, 2], vx, vy, vz, wx, wy, wz, q0, q1, q2,
-                                   q3)
-            if hit != CYCLIC_MOVED:
-                n_rej += 1   # keep the position reached
-                done = True
-                break
-            c = c3
-            continue
-        hit, px, py, pz, x1, y1, z1, vx, vy, vz, wx, wy, wz = face_crossing(
-            patch_action[p], patch_en[p], patch_et[p], sch, a, J, rx, ry, rz, x1, y1, z1,
-            tc, bface_normal[bf, 0], bface_normal[bf, 1], bface_normal[bf, 2],
-            vx, vy, vz, wx, wy, wz)
-        if hit == CROSS_ESCAPED:
-            fate = ESCAPED
-            fpatch = p
-            tf = t_now + tc * dt
-            rx, ry, rz = px, py, pz
-            c = c2
-            done = True
-            break
-        if hit == CROSS_DEPOSITED:
-            fate = DEPOSITED
-            fpatch = p
-            tf = t_now + tc * dt
-            cx, cy, cz = rx + tc * (x1 - rx), ry + tc * (y1 - ry), rz + tc * (z1 - rz)
-            st, c, bf, tc, nc = walk(geo, neighbours, c2, cx, cy, cz, px, py, pz, MAX_WALK)
-            rx, ry, rz = px, py, pz
-            done = True
-            break
-        if hit == CROSS_CONTINUE:
-            n_reb += 1
-            rx, ry, rz = px, py, pz
-            c = c2
-    if not done:
-        n_rej += 1
-    if fate != ACTIVE:
-        return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap,
-                st_rng, fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
-    if not stayed:
+    else:
+        (c, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, fate, fpatch, tf, crossings,
+         n_reb, n_retry, n_rej) = walk_move(
+            geo, neighbours, bface_patch, bface_normal, patch_action, patch_en, patch_et, cyc,
+            c, rx, ry, rz, x1, y1, z1, l0, l1, l2, l3, e0, e1, e2, e3, vx, vy, vz, wx, wy, wz,
+            q0, q1, q2, q3, a, J, sch, dt, t_now)
+        if fate != ACTIVE:
+            return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap,
+                    st_rng, fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
         # walked (or bounced) into another tet: barycentrics there
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
 
-    # ---- finite size: contact with a wall face near the tet
+    # ---- finite size: contact with a wall face near the tet, when the skin ran out
     if a > 0.0:
         gap -= math.sqrt((rx - ox0) ** 2 + (ry - oy0) ** 2 + (rz - oz0) ** 2)
         if gap <= 0.0:
-            if wall_ptr[c + 1] == wall_ptr[c]:
-                gap = wall_reach - a
-            else:
-                lb = wall_gap_bound(wall_ptr, wall_idx, bface_normal, wall_bounds, c,
-                                    rx, ry, rz)
-                if lb > a:
-                    # no contact; the bound renews the skin without the exact search
-                    gap = min(lb, wall_reach) - a
-                else:
-                    res, p, d, c, rx, ry, rz, vx, vy, vz, wx, wy, wz, nreb = wall_contact(
-                        geo, neighbours, wall_ptr, wall_idx, bface_xyz, bface_normal,
-                        bface_patch, patch_action, patch_en, patch_et, c, rx, ry, rz,
-                        vx, vy, vz, wx, wy, wz, a, J, sch)
-                    n_reb += nreb
-                    if res == CONTACT_DEPOSITED:
-                        fate = DEPOSITED
-                        fpatch = p
-                        tf = t_now + dt
-                    elif res == CONTACT_REJECTED:
-                        n_rej += 1
-                    if nreb > 0:
-                        l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
-                    gap = -1.0 if d < 0.0 else min(d, wall_reach) - a
+            (gap, c, rx, ry, rz, vx, vy, vz, wx, wy, wz, l0, l1, l2, l3, fate, fpatch, dreb,
+             drej) = wall_skin(geo, neighbours, bface_patch, bface_normal, bface_xyz,
+                               wall_bounds, wall_ptr, wall_idx, patch_action, patch_en,
+                               patch_et, c, rx, ry, rz, vx, vy, vz, wx, wy, wz, l0, l1, l2,
+                               l3, a, J, sch, wall_reach)
+            n_reb += dreb
+            n_rej += drej
+            if fate != ACTIVE:
+                tf = t_now + dt
     return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, st_rng,
             fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
 
@@ -434,11 +356,13 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
 def _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
            quat, g, st_rng, counts):
     """Write particle i's state back and add its counts (crossings, rebounds, walk
-    retries, rejected steps) to stats[i]."""
-    stats[i, STAT_CROSSINGS] += counts[0]
-    stats[i, STAT_REBOUNDS] += counts[1]
-    stats[i, STAT_WALK_RETRY] += counts[2]
-    stats[i, STAT_REJECTED] += counts[3]
+    retries, rejected steps) to stats[i] (not touched when all are zero: most lockstep
+    steps, where the row's read and write would be memory traffic for nothing)."""
+    if counts[0] != 0 or counts[1] != 0 or counts[2] != 0 or counts[3] != 0:
+        stats[i, STAT_CROSSINGS] += counts[0]
+        stats[i, STAT_REBOUNDS] += counts[1]
+        stats[i, STAT_WALK_RETRY] += counts[2]
+        stats[i, STAT_REJECTED] += counts[3]
     rng[i] = st_rng
     gap[i] = g
     r[i, 0], r[i, 1], r[i, 2] = rx, ry, rz
@@ -540,7 +464,9 @@ PREFETCH_AHEAD = 24
 def _step_chunk(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell, fate, patch,
                 t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats, k0, k1):
     """One step of the ACTIVE particles k0 <= i < k1 with their interaction forces
-    (``lockstep_step``).  Without reference counting, as ``_advance_particle``."""
+    (``lockstep_step``; an interaction array of no rows: none, not read).  Without
+    reference counting, as ``_advance_particle``."""
+    inter = interaction.shape[0] > 0
     (geo, neighbours, tets, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
      wall_idx) = M
     uvt, ovt, lapU, G_vert = F
@@ -552,7 +478,8 @@ def _step_chunk(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell
             cj = cell[j]
             prefetch_row(coef, j, 0)
             prefetch_row(coef, j, 64)
-            prefetch_row(coef, j, 128)
+            if DRAG_SN:
+                prefetch_row(coef, j, 128)   # C_TAU, C_KTM: read only then
             prefetch_row(fconst, j, 0)
             prefetch_row(r, j, 0)
             prefetch_row(v, j, 0)
@@ -577,9 +504,14 @@ def _step_chunk(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, cell
         ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
             geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, _row6(fconst, i), c,
             l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, ai, m[i], rho_p[i], sch)
-        f = interaction[i]
-        smp = (ux, uy, uz, ox, oy, oz, fx + f[0], fy + f[1], fz + f[2], tx + f[3],
-               ty + f[4], tz + f[5])
+        if inter:
+            smp = (ux, uy, uz, ox, oy, oz, fx + interaction[i, 0], fy + interaction[i, 1],
+                   fz + interaction[i, 2], tx + interaction[i, 3], ty + interaction[i, 4],
+                   tz + interaction[i, 5])
+        else:
+            # no interactions: + 0.0 as in the fused driver, same rounding
+            smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
+                   ty + 0.0, tz + 0.0)
         (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
          st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
             geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
@@ -600,7 +532,8 @@ def lockstep_step(M, F, B, R, par, fconst, coef, interaction, r, v, omega, q, ce
     """One step of dt [s] from t_now [s] for every ACTIVE particle (the lockstep driver's
     step): sample the flow and the local terms, add the particle's row of interaction
     (N, 6) (the pair and many-body forces and torques [N, N m] of the step, computed by
-    the driver from the state at the step's start), update, walk, boundaries.  Arguments
+    the driver from the state at the step's start; (0, 6): no interactions), update,
+    walk, boundaries.  Arguments
     as ``advance_fused`` (without n_steps and order: the particles are processed in index
     order, which the driver makes tet order by gathering them)."""
     n = r.shape[0]
