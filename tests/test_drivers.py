@@ -305,3 +305,39 @@ def test_non_finite_state_is_fate_invalid(driver):
     s = summarize(p, mesh.patch_names)
     assert s["active"] == 50 and s["invalid"]["total"] == 50
     assert "+ invalid 50  ok" in format_summary(s)
+
+
+@pytest.mark.parametrize("case", ["overdamped_brownian", "exact_inertial"])
+def test_build_for_the_runs_schemes_matches_the_generic_build(case):
+    """A run's kernel build compiles only its schemes and its draws (``drivers.build``:
+    SCH_*, NOISE, NOISE_R): overdamped Brownian spheres get no exact-scheme or Verlet code,
+    exact-scheme spheres without noise no random draws.  Such a build gives the bits of the
+    build that compiles every path (``KernelSpec`` defaults), fates and counters included,
+    in a box whose walls deposit, rebound, reflect and let escape."""
+    mesh, flow = _shear_box()
+    action = np.array([ESCAPE, REFLECT, REBOUND, REBOUND, DEPOSIT, REBOUND], np.int8)
+    od = case == "overdamped_brownian"
+    results = []
+    for generic in (False, True):
+        p = _particles(mesh, 300, 1.5e-6, 2500.0, seed=5)
+        tau = p.m / (6 * math.pi * MU * p.a)
+        scheme = np.full(p.n, SCHEME_OVERDAMPED if od else SCHEME_EXACT, np.int8)
+        setup = setup_run(mesh, p, dt=20 * tau[0], mu=MU, rho_f=RHO,
+                          kT=KT * 1e5 if od else 0.0, scheme=scheme, patch_action=action)
+        spec = setup.spec
+        assert (spec.exact, spec.overdamped, spec.verlet, spec.noise, spec.noise_r) == (
+            (False, True, False, True, True) if od else (True, False, False, False, False))
+        if generic:
+            setup.spec = KernelSpec(spec.terms, spec.sizes)
+        else:
+            src = assembly_source(spec)
+            assert f"SCH_EXACT = {not od}" in src and f"NOISE = {od}" in src
+        for k in range(3):
+            advance(mesh, flow, p, setup, 40, k * 40 * setup.dt)
+        results.append((_state(p), setup.stats.copy()))
+    (a, sa), (b, sb) = results
+    for key in a:
+        assert np.array_equal(a[key], b[key], equal_nan=True), key
+    assert np.array_equal(sa, sb)
+    fates = np.bincount(a["fate"], minlength=3)
+    assert fates[ACTIVE] > 0 and fates[DEPOSITED] + fates[ESCAPED] > 0
