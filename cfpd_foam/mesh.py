@@ -34,6 +34,8 @@ import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .tetgeo import gather_rows, morton_keys, renumber_neighbours, tet_geometry
+
 log = logging.getLogger(__name__)
 
 WALK_INSIDE = 0
@@ -106,27 +108,39 @@ def build_tetmesh(
     patch_names: list,
     patch_types: list,
     tet_cell: np.ndarray | None = None,
+    kernel_geometry: bool = False,
 ) -> TetMesh:
     """Precompute barycentric inverses, volumes, centroids and boundary-face geometry.
 
     Args: see TetMesh; ``tets`` must be positively oriented and ``neighbours`` follow
     the face-k-opposite-vertex-k convention (as ``foam.tets.tets_from_polymesh`` returns).
+    kernel_geometry: compute the per-tet data with the one-pass numba kernel
+    ``tetgeo.tet_geometry`` (adjugate inverse; decomposed polyMeshes, 10^7 tets and
+    more) instead of numpy's batched LU ``det``/``inv`` (equal to round-off; tet
+    polyMeshes keep the numpy path, so their results stay bit for bit what they were).
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
-    x = points[tets]
-    m = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
-    det = np.linalg.det(m)
-    if np.any(det <= 0):
-        bad = int(np.sum(det <= 0))
-        raise ValueError(f"{bad} tetrahedra have zero or negative volume; check the mesh")
-    minv = np.linalg.inv(m)
-    geo = np.empty((tets.shape[0], 12))
-    geo[:, :3] = x[:, 0]
-    geo[:, 3:] = minv.reshape(-1, 9)
+    if kernel_geometry:
+        tets = np.ascontiguousarray(tets, dtype=np.int64)
+        geo, volume, cent, n_bad = tet_geometry(points, tets)
+        if n_bad:
+            raise ValueError(f"{n_bad} tetrahedra have zero or negative volume; check the mesh")
+    else:
+        x = points[tets]
+        m = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)
+        det = np.linalg.det(m)
+        if np.any(det <= 0):
+            bad = int(np.sum(det <= 0))
+            raise ValueError(f"{bad} tetrahedra have zero or negative volume; check the mesh")
+        minv = np.linalg.inv(m)
+        geo = np.empty((tets.shape[0], 12))
+        geo[:, :3] = x[:, 0]
+        geo[:, 3:] = minv.reshape(-1, 9)
+        volume = det / 6.0
+        cent = x.mean(axis=1)
     bx = points[bfaces]
     nrm = np.cross(bx[:, 1] - bx[:, 0], bx[:, 2] - bx[:, 0])
     nrm /= np.linalg.norm(nrm, axis=1)[:, None]
-    cent = x.mean(axis=1)
     # inward: towards the owner tet's centroid
     sign = np.sign(np.einsum("ij,ij->i", cent[bface_tet] - bx[:, 0], nrm))
     nrm *= sign[:, None]
@@ -135,7 +149,7 @@ def build_tetmesh(
         tets=np.ascontiguousarray(tets, dtype=np.int64),
         neighbours=np.ascontiguousarray(neighbours, dtype=np.int64),
         geo=geo,
-        volume=det / 6.0,
+        volume=volume,
         bfaces=np.ascontiguousarray(bfaces, dtype=np.int64),
         bface_patch=np.ascontiguousarray(bface_patch, dtype=np.int32),
         bface_tet=np.ascontiguousarray(bface_tet, dtype=np.int64),
@@ -154,18 +168,7 @@ def morton_order(x: np.ndarray) -> np.ndarray:
     lo = x.min(axis=0)
     span = np.maximum(x.max(axis=0) - lo, 1e-300)
     q = ((x - lo) / span * (2**21 - 1)).astype(np.uint64)
-
-    def spread(v):
-        v = v & np.uint64(0x1FFFFF)
-        v = (v | (v << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
-        v = (v | (v << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
-        v = (v | (v << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
-        v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
-        v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
-        return v
-
-    key = spread(q[:, 0]) | (spread(q[:, 1]) << np.uint64(1)) | (spread(q[:, 2]) << np.uint64(2))
-    return np.argsort(key, kind="stable")
+    return np.argsort(morton_keys(q), kind="stable")
 
 
 def renumber_for_locality(mesh: TetMesh) -> TetMesh:
@@ -178,14 +181,14 @@ def renumber_for_locality(mesh: TetMesh) -> TetMesh:
     perm = morton_order(mesh.centroids)
     inv = np.empty_like(perm)
     inv[perm] = np.arange(perm.size)
-    nb = mesh.neighbours[perm]
-    nb = np.where(nb >= 0, inv[np.maximum(nb, 0)], nb)
     return TetMesh(
-        points=mesh.points, tets=np.ascontiguousarray(mesh.tets[perm]),
-        neighbours=np.ascontiguousarray(nb), geo=np.ascontiguousarray(mesh.geo[perm]),
+        points=mesh.points, tets=gather_rows(np.ascontiguousarray(mesh.tets), perm),
+        neighbours=renumber_neighbours(np.ascontiguousarray(mesh.neighbours), perm, inv),
+        geo=gather_rows(np.ascontiguousarray(mesh.geo), perm),
         volume=mesh.volume[perm], bfaces=mesh.bfaces, bface_patch=mesh.bface_patch,
         bface_tet=inv[mesh.bface_tet], bface_normal=mesh.bface_normal,
-        bface_xyz=mesh.bface_xyz, centroids=np.ascontiguousarray(mesh.centroids[perm]),
+        bface_xyz=mesh.bface_xyz,
+        centroids=gather_rows(np.ascontiguousarray(mesh.centroids), perm),
         patch_names=mesh.patch_names, patch_types=mesh.patch_types,
         tet_cell=mesh.tet_cell[perm],
     )

@@ -283,7 +283,8 @@ def tetmesh_from_case(fc: FoamCase) -> tuple[TetMesh, dict[str, np.ndarray]]:
             "those cells (or remesh).") from None
     topo = pt.topo
     mesh = build_tetmesh(pt.points, topo.tets, topo.neighbours, topo.bfaces, topo.bface_patch,
-                         topo.bface_tet, names, types, tet_cell=pt.tet_cell)
+                         topo.bface_tet, names, types, tet_cell=pt.tet_cell,
+                         kernel_geometry=True)
     log.info("decomposed %s into %d tets (%d faces split from their centre)",
              fc.cell_kinds, mesh.n_tets, pt.centre_faces.size)
     poly = {"bface_face": pt.bface_face, "centre_faces": pt.centre_faces,

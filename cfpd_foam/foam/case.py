@@ -101,6 +101,12 @@ def _foam_file(path: Path):
     """(foamlib file, path) of ``path`` or ``path.gz``, its list sizes checked first
     (``listcheck``: a count that does not match would make foamlib hang); (None, path)
     if neither exists."""
+    f, p, _ = _foam_file_bytes(path)
+    return f, p
+
+
+def _foam_file_bytes(path: Path):
+    """``_foam_file`` and the file's decompressed bytes (None if it does not exist)."""
     from foamlib import FoamFieldFile, FoamFile
 
     from .listcheck import check_field_lists, check_mesh_lists, read_bytes
@@ -115,12 +121,12 @@ def _foam_file(path: Path):
             if mesh_file:
                 if path.name != "boundary":
                     check_mesh_lists(p, data)
-                return FoamFile(p), p
+                return FoamFile(p), p, data
             check_field_lists(p, data)
-            return FoamFieldFile(p), p
+            return FoamFieldFile(p), p, data
         if p.exists():
             raise FoamCaseError(f"{p}: is not a file. Expected an OpenFOAM file there.")
-    return None, path
+    return None, path, None
 
 
 def _parsed(f, p: Path, get):
@@ -218,17 +224,27 @@ def _read_points(case_dir: Path) -> np.ndarray:
 
 
 def _read_labels(case_dir: Path, name: str) -> np.ndarray:
-    f, p = _foam_file(case_dir / "constant" / "polyMesh" / name)
+    from .ascii_lists import read_ascii_labels
+
+    f, p, data = _foam_file_bytes(case_dir / "constant" / "polyMesh" / name)
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    fast = read_ascii_labels(data)
+    if fast is not None:
+        return fast
     return _parsed(f, p, lambda f: np.asarray(f[None], dtype=np.int64).ravel())
 
 
 def _read_faces(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """Faces as (offsets (F+1,), flat point indices)."""
-    f, p = _foam_file(case_dir / "constant" / "polyMesh" / "faces")
+    from .ascii_lists import read_ascii_faces
+
+    f, p, data = _foam_file_bytes(case_dir / "constant" / "polyMesh" / "faces")
     if f is None:
         raise FoamCaseError(f"{p}: missing. The polyMesh is incomplete; regenerate the mesh.")
+    fast = read_ascii_faces(data)
+    if fast is not None:
+        return fast
     data = _parsed(f, p, lambda f: f[None])
     if (isinstance(data, tuple) and len(data) == 2 and isinstance(data[0], np.ndarray)
             and str(f.class_) == "faceCompactList"):

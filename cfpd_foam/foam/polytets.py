@@ -27,8 +27,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
+from .polytets_kernels import (
+    cell_geometry,
+    edge_neighbours,
+    face_geometry,
+    fan_too_small,
+    six_volumes,
+)
 from .tets import TetTopology
 
 # a fan tet smaller than this fraction of its cell's volume sends its face to the
@@ -75,77 +83,28 @@ class PolyTets:
     cell_volumes: np.ndarray
 
 
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays (faster than np.cross for large N)."""
-    out = np.empty_like(u)
-    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
-    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
-    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    return out
-
-
-def _segment_sum(values: np.ndarray, seg: np.ndarray, n: int) -> np.ndarray:
-    """Sum of rows of ``values`` (N, ...) per segment id ``seg`` (N,) -> (n, ...)."""
-    flat = values.reshape(values.shape[0], -1)
-    out = np.empty((n, flat.shape[1]))
-    for j in range(flat.shape[1]):
-        out[:, j] = np.bincount(seg, weights=flat[:, j], minlength=n)
-    return out.reshape((n, *values.shape[1:]))
-
-
 def face_centres_areas(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
     """OpenFOAM's face centres (F, 3) [m] and area vectors (F, 3) [m^2] of polygon faces.
 
     Triangles: centroid and half the cross product.  Larger faces: the triangles from
     the mean of the face points, centroid weighted by their area magnitudes, area vector
-    their sum (``primitiveMeshFaceCentresAndAreas``).
+    their sum (``primitiveMeshFaceCentresAndAreas``).  A numba kernel
+    (``polytets_kernels.face_geometry``).
     """
-    sizes = np.diff(offsets)
-    n_f = sizes.size
-    face_of = np.repeat(np.arange(n_f), sizes)
-    p = points[flat]
-    nxt = np.arange(flat.size) + 1
-    last = offsets[1:] - 1
-    nxt[last] = offsets[:-1]
-    q = points[flat[nxt]]
-    mean = _segment_sum(p, face_of, n_f) / sizes[:, None]
-    m = mean[face_of]
-    n = _cross(q - p, m - p)
-    a = np.linalg.norm(n, axis=1)
-    ctr = _segment_sum(a[:, None] * (p + q + m), face_of, n_f)
-    asum = np.bincount(face_of, weights=a, minlength=n_f)
-    ok = asum > 1e-300
-    ctr[ok] /= 3.0 * asum[ok, None]
-    ctr[~ok] = mean[~ok]
-    area = 0.5 * _segment_sum(n, face_of, n_f)
-    tri = sizes == 3
-    if tri.any():
-        o = offsets[:-1][tri]
-        p0, p1, p2 = points[flat[o]], points[flat[o + 1]], points[flat[o + 2]]
-        ctr[tri] = (p0 + p1 + p2) / 3.0
-        area[tri] = 0.5 * _cross(p1 - p0, p2 - p0)
-    return ctr, area
+    return face_geometry(np.ascontiguousarray(points, dtype=np.float64),
+                         np.asarray(offsets, dtype=np.int64), np.asarray(flat, dtype=np.int64))
 
 
 def cell_centres_volumes(fctr: np.ndarray, farea: np.ndarray, owner: np.ndarray,
                          neighbour: np.ndarray, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
     """OpenFOAM's cell centres (C, 3) [m] and volumes (C,) [m^3]
-    (``primitiveMeshCellCentresAndVols``)."""
-    n_int = neighbour.size
-    cells = np.concatenate([owner, neighbour])
-    fidx = np.concatenate([np.arange(owner.size), np.arange(n_int)])
-    cnt = np.bincount(cells, minlength=n_cells)
-    est = _segment_sum(fctr[fidx], cells, n_cells) / np.maximum(cnt, 1)[:, None]
-    sign = np.concatenate([np.ones(owner.size), -np.ones(n_int)])
-    pyr3 = sign * np.einsum("ij,ij->i", farea[fidx], fctr[fidx] - est[cells])
-    pc = 0.75 * fctr[fidx] + 0.25 * est[cells]
-    ctr = _segment_sum(pyr3[:, None] * pc, cells, n_cells)
-    vol = np.bincount(cells, weights=pyr3, minlength=n_cells)
-    ok = np.abs(vol) > 1e-300
-    ctr[ok] /= vol[ok, None]
-    ctr[~ok] = est[~ok]
-    return ctr, vol / 3.0
+    (``primitiveMeshCellCentresAndVols``): the pyramid-volume-weighted centroid about the
+    mean of the face centres.  A numba kernel (``polytets_kernels.cell_geometry``)."""
+    return cell_geometry(np.ascontiguousarray(fctr, dtype=np.float64),
+                         np.ascontiguousarray(farea, dtype=np.float64),
+                         np.asarray(owner, dtype=np.int64), np.asarray(neighbour, dtype=np.int64),
+                         int(n_cells))
 
 
 def _triangles(offsets: np.ndarray, flat: np.ndarray, faces: np.ndarray, centre: bool,
@@ -169,13 +128,6 @@ def _triangles(offsets: np.ndarray, flat: np.ndarray, faces: np.ndarray, centre:
         b = flat[start + i]
         c = flat[start + (i + 1) % sz]
     return f, a, b, c
-
-
-def _six_vol(x: np.ndarray, a, b, c, apex) -> np.ndarray:
-    """6 x signed volume of (a, b, c, apex): positive when apex is on the side of the
-    triangle's normal (b - a) x (c - a)."""
-    xa = x[a]
-    return np.einsum("ij,ij->i", _cross(x[b] - xa, x[c] - xa), x[apex] - xa)
 
 
 def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray,
@@ -203,21 +155,10 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     x = np.concatenate([points, cctr])
     nbr = np.concatenate([neighbour, np.full(n_faces - n_int, -1)])
 
-    def bad_faces(f, a, b, c):
-        """Faces (unique) of which a triangle gives a too small tet on either side."""
-        own = owner[f]
-        v_own = -_six_vol(x, a, b, c, n_pts + own)
-        bad = v_own <= 6.0 * MIN_TET_FRACTION * cvol[own]
-        inner = nbr[f] >= 0
-        nb = np.where(inner, nbr[f], 0)
-        v_nb = _six_vol(x, a, b, c, n_pts + nb)
-        bad |= inner & (v_nb <= 6.0 * MIN_TET_FRACTION * cvol[nb])
-        return np.unique(f[bad])
-
+    sizes = np.diff(offsets)
+    split = np.flatnonzero(fan_too_small(x, offsets, flat, owner, nbr, cvol, n_pts,
+                                         MIN_TET_FRACTION) & (sizes > 3))
     all_faces = np.arange(n_faces)
-    tri = _triangles(offsets, flat, all_faces, centre=False)
-    split = bad_faces(*tri)
-    split = split[np.diff(offsets)[split] > 3]      # a triangle cannot be split
     if split.size:
         keep = np.ones(n_faces, dtype=bool)
         keep[split] = False
@@ -228,6 +169,8 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
         tri = tuple(np.concatenate([u, v]) for u, v in zip(fan, ctri, strict=True))
         order = np.argsort(tri[0], kind="stable")    # triangles in face order
         tri = tuple(t[order] for t in tri)
+    else:
+        tri = _triangles(offsets, flat, all_faces, centre=False)
     f, a, b, c = tri
     n_tri = f.size
 
@@ -238,9 +181,7 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     tets[:n_tri] = np.column_stack([a, c, b, n_pts + own_c])
     tets[n_tri:] = np.column_stack([a[inner], b[inner], c[inner], n_pts + nbr[f[inner]]])
     tet_cell = np.concatenate([own_c, nbr[f[inner]]])
-    x0 = x[tets[:, 0]]
-    det = np.einsum("ij,ij->i", _cross(x[tets[:, 1]] - x0, x[tets[:, 2]] - x0),
-                    x[tets[:, 3]] - x0)
+    det = six_volumes(x, tets)
     if np.any(det <= 0):
         raise DecompositionError(np.unique(tet_cell[det <= 0]))
 
@@ -253,25 +194,11 @@ def decompose_polymesh(points: np.ndarray, offsets: np.ndarray, flat: np.ndarray
     neighbours[inner, 3] = n_tri + np.arange(inner.size)
     neighbours[n_tri + np.arange(inner.size), 3] = inner
     # faces 0-2: (centre, edge), shared with the tet of the same cell across the edge
-    edge_of_face = ((1, 2), (0, 2), (0, 1))
-    n_t = tets.shape[0]
-    lo = np.concatenate([np.minimum(tets[:, i], tets[:, j]) for i, j in edge_of_face])
-    hi = np.concatenate([np.maximum(tets[:, i], tets[:, j]) for i, j in edge_of_face])
-    cell3 = np.tile(tet_cell, 3)
-    n_x = x.shape[0]
-    if n_cells * float(n_x) ** 2 < 2.0**62:
-        order = np.argsort((cell3 * n_x + lo) * n_x + hi)
-    else:
-        order = np.lexsort((hi, lo, cell3))
-    p, q = order[0::2], order[1::2]
-    same = (cell3[p] == cell3[q]) & (lo[p] == lo[q]) & (hi[p] == hi[q])
-    if order.size % 2 or not np.all(same):
-        bad = cell3[p[~same]] if order.size % 2 == 0 else cell3
-        raise DecompositionError(np.unique(bad))
-    flat_nb = np.empty(3 * n_t, dtype=np.int64)
-    flat_nb[p] = q % n_t
-    flat_nb[q] = p % n_t
-    neighbours[:, :3] = flat_nb.reshape(3, n_t).T
+    # (one sort of the 3 (centre, edge) faces of each cell's tets: polytets_kernels)
+    unpaired = edge_neighbours(tets, tet_cell, n_cells, x.shape[0], neighbours,
+                               numba.get_num_threads())
+    if unpaired.any():
+        raise DecompositionError(np.flatnonzero(unpaired))
 
     bface_patch_of_face = np.empty(n_faces - n_int, dtype=np.int32)
     for i, (s, n) in enumerate(zip(patch_starts, patch_sizes, strict=True)):

@@ -99,8 +99,13 @@ def parse_args(argv=None):
     p.add_argument("--flow-case", default=e("BENCH_FLOW_CASE"),
                    help="use this solved case (constant/polyMesh, latest time with U and "
                         "grad(U)) instead of meshing and solving in the work dir")
-    p.add_argument("--work", default=e("BENCH_WORK", str(SCRIPTS_WORK / "bench_vs_openfoam")))
-    p.add_argument("--json", default=e("BENCH_JSON", str(SCRIPTS_WORK / "bench_vs_openfoam.json")))
+    p.add_argument("--mesh", default=e("BENCH_MESH", "tet"), choices=("tet", "hex"),
+                   help="tet: the gmsh tetrahedral pipe (default); hex: a blockMesh O-grid "
+                        "pipe of hexahedra of about the same cell count (HEX_GRID), which "
+                        "cfpd_foam decomposes into 12 tets per cell (work dir, JSON and "
+                        "results files get the suffix _hex)")
+    p.add_argument("--work", default=e("BENCH_WORK"))
+    p.add_argument("--json", default=e("BENCH_JSON"))
     p.add_argument("--no-copy", action="store_true",
                    help="do not copy the results to results.json/results.md in this folder")
     p.add_argument("--no-snapshot", action="store_true",
@@ -132,8 +137,10 @@ def parse_args(argv=None):
         a.stages.discard("cold")          # the cold compile alone takes about a minute
     if a.no_openfoam:
         a.stages.discard("openfoam")
-    a.work = Path(a.work).resolve()
-    a.json = Path(a.json).resolve()
+    sfx = "_hex" if a.mesh == "hex" else ""
+    a.work = Path(a.work or SCRIPTS_WORK / f"bench_vs_openfoam{sfx}").resolve()
+    a.json = Path(a.json or SCRIPTS_WORK / f"bench_vs_openfoam{sfx}.json").resolve()
+    a.results = f"results{sfx}"
     return a
 
 
@@ -335,6 +342,105 @@ def flow_stage(a) -> Path:
             "p 1e-6 U 1e-7)"}
     done.write_text(json.dumps(info, indent=1))
     log(f"flow: converged in {m.group(1)} iterations, {t_solve:.0f} s")
+    return flow
+
+
+HEX_GRID = (16, 10, 160)   # O-grid: core square n x n, n x m per outer block, nx along x
+
+HEX_BLOCKMESH = """FoamFile {{ version 2.0; format ascii; class dictionary; object blockMeshDict; }}
+// O-grid pipe along x: R = {R} mm, L = {L} mm, core square half-width {a} mm
+scale 0.001;
+vertices
+(
+    (0 {ma} {ma}) (0 {a} {ma}) (0 {a} {a}) (0 {ma} {a})
+    (0 {mc} {mc}) (0 {c} {mc}) (0 {c} {c}) (0 {mc} {c})
+    ({L} {ma} {ma}) ({L} {a} {ma}) ({L} {a} {a}) ({L} {ma} {a})
+    ({L} {mc} {mc}) ({L} {c} {mc}) ({L} {c} {c}) ({L} {mc} {c})
+);
+blocks
+(
+    hex (0 1 2 3 8 9 10 11) ({n} {n} {nx}) simpleGrading (1 1 1)
+    hex (4 5 1 0 12 13 9 8) ({n} {m} {nx}) simpleGrading (1 1 1)
+    hex (5 6 2 1 13 14 10 9) ({n} {m} {nx}) simpleGrading (1 1 1)
+    hex (6 7 3 2 14 15 11 10) ({n} {m} {nx}) simpleGrading (1 1 1)
+    hex (7 4 0 3 15 12 8 11) ({n} {m} {nx}) simpleGrading (1 1 1)
+);
+edges
+(
+    arc 4 5 (0 0 -{R}) arc 5 6 (0 {R} 0) arc 6 7 (0 0 {R}) arc 7 4 (0 -{R} 0)
+    arc 12 13 ({L} 0 -{R}) arc 13 14 ({L} {R} 0) arc 14 15 ({L} 0 {R}) arc 15 12 ({L} -{R} 0)
+);
+boundary
+(
+    inlet {{ type patch; faces ( (0 3 2 1) (4 0 1 5) (5 1 2 6) (6 2 3 7) (7 3 0 4) ); }}
+    outlet {{ type patch; faces ( (8 9 10 11) (12 13 9 8) (13 14 10 9) (14 15 11 10)
+                                 (15 12 8 11) ); }}
+    walls {{ type wall; faces ( (4 5 13 12) (5 6 14 13) (6 7 15 14) (7 4 12 15) ); }}
+);
+mergePatchPairs ();
+"""
+
+
+def flow_stage_hex(a) -> Path:
+    """The hexahedral pipe (``--mesh hex``): blockMesh O-grid of the same R and L as
+    pipe.geo (HEX_GRID: 16^2 + 4 x 16 x 10 cells per section x 160 = 143,360 hexahedra,
+    against 147,184 tets), then the same simpleFoam solve and grad(U) as ``flow_stage``."""
+    flow = a.work / "flow"
+    done = flow / "flow.json"
+    n, m, nx = HEX_GRID
+    r_mm, l_mm = R * 1e3, L * 1e3
+    text = HEX_BLOCKMESH.format(R=r_mm, L=l_mm, a=0.4 * r_mm, ma=-0.4 * r_mm,
+                                c=r_mm / math.sqrt(2.0), mc=-r_mm / math.sqrt(2.0),
+                                n=n, m=m, nx=nx)
+    key = {"mesh": "hex", "grid": HEX_GRID, "U_in": U_IN,
+           "blockMesh_sha1": hashlib.sha1(text.encode()).hexdigest(),
+           "dicts_sha1": hashlib.sha1(b"".join(p.read_bytes() for p in
+                                              sorted((HERE / "flow").rglob("*")) if p.is_file())
+                                      ).hexdigest()}
+    if done.is_file():
+        info = json.loads(done.read_text())
+        if info.get("key") == key and (flow / info["latest_time"] / "grad(U)").is_file():
+            log(f"flow: reusing {flow} ({info['cells']} hexahedra, solved in "
+                f"{info['simpleFoam_s']:.0f} s)")
+            return flow
+    if flow.exists():
+        shutil.rmtree(flow)
+    flow.mkdir(parents=True)
+    env = foam_env()
+    t0 = time.perf_counter()
+    shutil.copytree(HERE / "flow", flow, dirs_exist_ok=True)
+    u = flow / "0" / "U"
+    u.write_text(u.read_text().replace("@UIN@", repr(U_IN)))
+    (flow / "system" / "blockMeshDict").write_text(text)
+    log(f"flow: blockMesh O-grid pipe {HEX_GRID}")
+    sh(["blockMesh"], flow, env, flow / "log.blockMesh")
+    sh(["checkMesh"], flow, env, flow / "log.checkMesh")
+    cm = (flow / "log.checkMesh").read_text()
+    if "Mesh OK." not in cm:
+        die(f"checkMesh did not say 'Mesh OK.' ({flow / 'log.checkMesh'})")
+    t_mesh = time.perf_counter() - t0
+    cells = int(re.search(r"\n\s+cells:\s+(\d+)", cm).group(1))
+    points = int(re.search(r"points:\s+(\d+)", cm).group(1))
+    log(f"flow: {cells} hexahedra, {points} points; simpleFoam ...")
+    t0 = time.perf_counter()
+    sh(["simpleFoam"], flow, env, flow / "log.simpleFoam")
+    t_solve = time.perf_counter() - t0
+    txt = (flow / "log.simpleFoam").read_text()
+    mm = re.search(r"SIMPLE solution converged in (\d+) iterations", txt)
+    if not mm:
+        die("simpleFoam did not converge (residualControl); see log.simpleFoam")
+    times = sorted((d.name for d in flow.iterdir() if re.fullmatch(r"\d+(\.\d+)?", d.name)
+                    and d.name != "0"), key=float)
+    tl = times[-1]
+    sh(["postProcess", "-func", "grad(U)", "-latestTime"], flow, env, flow / "log.postProcess")
+    if not (flow / tl / "grad(U)").is_file():
+        die("postProcess wrote no grad(U)")
+    info = {"key": key, "cells": cells, "points": points, "latest_time": tl,
+            "simpleFoam_iterations": int(mm.group(1)), "simpleFoam_s": t_solve,
+            "mesh_s": t_mesh, "solver": "simpleFoam (SIMPLEC, linearUpwind, residualControl "
+            "p 1e-6 U 1e-7)"}
+    done.write_text(json.dumps(info, indent=1))
+    log(f"flow: converged in {mm.group(1)} iterations, {t_solve:.0f} s")
     return flow
 
 
@@ -1013,7 +1119,8 @@ def tables(res: dict) -> str:
     m = res["meta"]
     L_.append("# cfpd_foam vs OpenFOAM v1912 uncoupledKinematicParcelFoam: results\n")
     L_.append(f"{m.get('date')} · host {m.get('cpu')} ({m.get('nproc')} cores) · mesh "
-              f"{m.get('cells')} tets · {m.get('mode')} mode, {m.get('reps')} reps (medians) · "
+              f"{m.get('cells')} {m.get('cell_kind', 'tets')} · {m.get('mode')} mode, "
+              f"{m.get('reps')} reps (medians) · "
               f"cfpd_foam {m.get('cfpd', {}).get('git_head', '')[:10]} "
               f"(+ working tree, source sha1 {m.get('cfpd', {}).get('source_sha1', '')[:10]})"
               f" · total {m.get('bench_wall_s', 0):.0f} s\n")
@@ -1173,7 +1280,7 @@ def main(argv=None) -> int:
             runs_file.rename(a.work / f"runs.{int(time.time())}.jsonl.old")
         rec = Recorder(runs_file)
         if "flow" in a.stages and not a.flow_case:
-            flow_stage(a)
+            (flow_stage_hex if a.mesh == "hex" else flow_stage)(a)
         src, tl, finfo = flow_source(a)
         all_ns = sorted(set(a.ns + a.sweep_ns + a.extra_ns + [a.sweep_dt_n]))
         log(f"cases: N in {all_ns} ({a.work / 'cases'})")
@@ -1188,6 +1295,7 @@ def main(argv=None) -> int:
             "mode": "quick" if a.quick else "full", "reps": a.reps, "extra_reps": a.extra_reps,
             "Ns": a.ns, "dts": a.dts, "cores": a.cores, "steps": STEPS, "flow": finfo,
             "flow_source": str(src), "flow_time": tl, "cells": finfo.get("cells"),
+            "cell_kind": "hexahedra" if a.mesh == "hex" else "tets",
             "physics": {"R": R, "L": L, "U_in": U_IN, "d_p": DP, "rho_p": RHOP, "rho_f": RHO_F,
                         "mu_f": MU_F, "maxCo": MAXCO, "wall": WALL, "x_inj": X_INJ,
                         "r_inj_over_R": R_INJ, "seed": SEED},
@@ -1232,9 +1340,9 @@ def main(argv=None) -> int:
     print(md)
     log(f"results: {a.json} and {a.json.with_suffix('.md')}")
     if not a.no_copy:
-        shutil.copy(a.json, HERE / "results.json")
-        shutil.copy(a.json.with_suffix(".md"), HERE / "results.md")
-        log(f"copied to {HERE / 'results.json'} and {HERE / 'results.md'}")
+        shutil.copy(a.json, HERE / f"{a.results}.json")
+        shutil.copy(a.json.with_suffix(".md"), HERE / f"{a.results}.md")
+        log(f"copied to {HERE / a.results}.json and .md")
     return 0
 
 
