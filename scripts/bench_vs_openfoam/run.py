@@ -384,7 +384,10 @@ mergePatchPairs ();
 def flow_stage_hex(a) -> Path:
     """The hexahedral pipe (``--mesh hex``): blockMesh O-grid of the same R and L as
     pipe.geo (HEX_GRID: 16^2 + 4 x 16 x 10 cells per section x 160 = 143,360 hexahedra,
-    against 147,184 tets), then the same simpleFoam solve and grad(U) as ``flow_stage``."""
+    against 147,184 tets) with the fully developed Poiseuille field of the same mean speed
+    at the cell centres and OpenFOAM's grad(U) of it.  Not simpleFoam: at Re_D = 1 the tet
+    case's solution is that profile to 0.5 % (entrance length ~0.06 D), and simpleFoam on
+    this mesh ran > 1 h on the shared VM; the trackers' speed does not depend on it."""
     flow = a.work / "flow"
     done = flow / "flow.json"
     n, m, nx = HEX_GRID
@@ -392,7 +395,7 @@ def flow_stage_hex(a) -> Path:
     text = HEX_BLOCKMESH.format(R=r_mm, L=l_mm, a=0.4 * r_mm, ma=-0.4 * r_mm,
                                 c=r_mm / math.sqrt(2.0), mc=-r_mm / math.sqrt(2.0),
                                 n=n, m=m, nx=nx)
-    key = {"mesh": "hex", "grid": HEX_GRID, "U_in": U_IN,
+    key = {"mesh": "hex", "grid": HEX_GRID, "U_in": U_IN, "flow": "poiseuille",
            "blockMesh_sha1": hashlib.sha1(text.encode()).hexdigest(),
            "dicts_sha1": hashlib.sha1(b"".join(p.read_bytes() for p in
                                               sorted((HERE / "flow").rglob("*")) if p.is_file())
@@ -421,27 +424,45 @@ def flow_stage_hex(a) -> Path:
     t_mesh = time.perf_counter() - t0
     cells = int(re.search(r"\n\s+cells:\s+(\d+)", cm).group(1))
     points = int(re.search(r"points:\s+(\d+)", cm).group(1))
-    log(f"flow: {cells} hexahedra, {points} points; simpleFoam ...")
+    log(f"flow: {cells} hexahedra, {points} points; Poiseuille field ...")
     t0 = time.perf_counter()
-    sh(["simpleFoam"], flow, env, flow / "log.simpleFoam")
-    t_solve = time.perf_counter() - t0
-    txt = (flow / "log.simpleFoam").read_text()
-    mm = re.search(r"SIMPLE solution converged in (\d+) iterations", txt)
-    if not mm:
-        die("simpleFoam did not converge (residualControl); see log.simpleFoam")
-    times = sorted((d.name for d in flow.iterdir() if re.fullmatch(r"\d+(\.\d+)?", d.name)
-                    and d.name != "0"), key=float)
-    tl = times[-1]
-    sh(["postProcess", "-func", "grad(U)", "-latestTime"], flow, env, flow / "log.postProcess")
+    sh(["postProcess", "-func", "writeCellCentres", "-time", "0"], flow, env,
+       flow / "log.writeCellCentres")
+    c = _internal_vectors(flow / "0" / "C")
+    if c.shape[0] != cells:
+        die(f"{flow / '0' / 'C'}: {c.shape[0]} cell centres for {cells} cells")
+    tl = "1"
+    (flow / tl).mkdir()
+    ux = 2.0 * U_IN * (1.0 - (c[:, 1] ** 2 + c[:, 2] ** 2) / R**2)
+    rows = "\n".join(f"({v:.12e} 0 0)" for v in ux)
+    (flow / tl / "U").write_text(
+        'FoamFile { version 2.0; format ascii; class volVectorField; location "1"; '
+        "object U; }\ndimensions [0 1 -1 0 0 0 0];\n"
+        f"internalField nonuniform List<vector> {cells}\n(\n{rows}\n)\n;\n"
+        "boundaryField\n{\n    inlet { type zeroGradient; }\n"
+        "    outlet { type zeroGradient; }\n    walls { type noSlip; }\n}\n")
+    sh(["postProcess", "-func", "grad(U)", "-time", tl], flow, env, flow / "log.postProcess")
     if not (flow / tl / "grad(U)").is_file():
         die("postProcess wrote no grad(U)")
     info = {"key": key, "cells": cells, "points": points, "latest_time": tl,
-            "simpleFoam_iterations": int(mm.group(1)), "simpleFoam_s": t_solve,
-            "mesh_s": t_mesh, "solver": "simpleFoam (SIMPLEC, linearUpwind, residualControl "
-            "p 1e-6 U 1e-7)"}
+            "simpleFoam_iterations": 0, "simpleFoam_s": time.perf_counter() - t0,
+            "mesh_s": t_mesh, "solver": "none: fully developed Poiseuille u = 2 U (1 - r^2/R^2) "
+            "at the cell centres (the tet case's simpleFoam solution at Re_D = 1 is that "
+            "profile to 0.5 %), grad(U) by postProcess"}
     done.write_text(json.dumps(info, indent=1))
-    log(f"flow: converged in {mm.group(1)} iterations, {t_solve:.0f} s")
+    log(f"flow: Poiseuille field written ({info['simpleFoam_s']:.0f} s)")
     return flow
+
+
+def _internal_vectors(path: Path) -> np.ndarray:
+    """(N, 3) internalField of an ASCII volVectorField (nonuniform List<vector>)."""
+    text = path.read_text()
+    m = re.search(r"internalField\s+nonuniform\s+List<vector>\s+(\d+)\s*\(", text)
+    if m is None:
+        die(f"{path}: no nonuniform internalField")
+    end = text.index("\n)", m.end())
+    body = text[m.end():end].replace("(", " ").replace(")", " ")
+    return np.array(body.split(), dtype=np.float64).reshape(int(m.group(1)), 3)
 
 
 def flow_source(a) -> tuple[Path, str, dict]:
@@ -783,7 +804,7 @@ def warmup(a, rec: Recorder) -> None:
     for n in sorted(set(a.ns + a.sweep_ns + a.extra_ns + [a.sweep_dt_n])):
         d = case_dir(a, n)
         for model, dp in (("inertial", DP), ("brownian", DP), ("tracer", DP)):
-            if model != "inertial" and n != min(a.ns):
+            if model != "inertial" and ("extra" not in a.stages or n != min(a.ns)):
                 continue
             r = cfpd_run(a, d, n, 1e-3, 2, max(a.cores), "warmup", 0, model=model, dp=dp,
                          wall=WALL if model == "inertial" else None, table="warmup")
@@ -1271,7 +1292,9 @@ def main(argv=None) -> int:
     if not Path("/usr/bin/time").is_file():
         die("GNU time missing: apt-get install -y time")
     prepare_work(a)
-    a.numba_cache = a.work / "numba_cache"
+    # BENCH_NUMBA_CACHE: one numba cache for several work dirs (e.g. --mesh tet and hex
+    # runs of the same --no-snapshot tree), so that each does not compile again
+    a.numba_cache = Path(os.environ.get("BENCH_NUMBA_CACHE") or a.work / "numba_cache")
     t_start = time.perf_counter()
     runs_file = a.work / "runs.jsonl"
     meta_file = a.work / "meta.json"
