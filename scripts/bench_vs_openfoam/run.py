@@ -426,6 +426,8 @@ def flow_stage_hex(a) -> Path:
     points = int(re.search(r"points:\s+(\d+)", cm).group(1))
     log(f"flow: {cells} hexahedra, {points} points; Poiseuille field ...")
     t0 = time.perf_counter()
+    sh(["foamDictionary", "system/controlDict", "-entry", "writeFormat", "-set", "ascii"],
+       flow, env, flow / "log.foamDictionary")
     sh(["postProcess", "-func", "writeCellCentres", "-time", "0"], flow, env,
        flow / "log.writeCellCentres")
     c = _internal_vectors(flow / "0" / "C")
