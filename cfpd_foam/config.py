@@ -349,8 +349,10 @@ SCHEMA: tuple[Entry, ...] = (
     _e("patches.<patch>.type", None, "", "per patch (a name, or a \"regex\" in quotes): "
        f"{_PATCH_TYPES} (reflect: a particle whose centre crosses the patch is mirrored "
        "back into the domain); default by patch type: wall -> deposit, symmetry/"
-       "symmetryPlane/wedge -> rebound, others -> escape where the flow leaves the domain "
-       "(or none crosses), reflect where it enters (an inlet)", word(tuple(PATCH_ACTIONS))),
+       "symmetryPlane -> rebound, others -> escape where the flow leaves the domain "
+       "(or none crosses), reflect where it enters (an inlet); cyclic, cyclicAMI and an "
+       "axisymmetric case's two wedge patches: always onto the partner patch (no entry)",
+       word(tuple(PATCH_ACTIONS))),
     _e("patches.<patch>.e", "1", "", "normal restitution coefficient, in [0, 1] (rebound)",
        number(0.0, False, 1.0)),
     _e("patches.<patch>.et", "1", "", "tangential restitution coefficient, in [-1, 1] "
@@ -390,11 +392,14 @@ SCHEMA: tuple[Entry, ...] = (
        "false: each particle's self mobility only (with wallHindrance)", boolean,
        "hydro_interactions"),
     _e("hydrodynamics.wallHindrance", "false", "", "the self mobility near the nearest wall "
-       "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation) with its "
+       "face (Brenner 1961 normal, Goldman-Cox-Brenner 1967 parallel and rotation, and "
+       "without interactions their translation-rotation coupling) with its "
        "drift kT dmu/dh; walls within the wall lists' reach of the particle",
        boolean, "hydro_wall_hindrance"),
-    _e("hydrodynamics.level", "FT", "", "FT (forces and torques); the FTS level (stresslets, "
-       "the ambient strain) is not available yet", word(("FT",)), "hydro_level"),
+    _e("hydrodynamics.level", "FT", "", "FT (forces and torques) | FTS (also the stresslets "
+       "of the rigid spheres: the ambient strain E from the interpolated grad(U) at each "
+       "particle disturbs the others; dense, Cholesky, up to 300 particles)",
+       word(("FT", "FTS")), "hydro_level"),
     _e("hydrodynamics.sqrtMethod", "auto", "", "Brownian factor B (B B^T = M): cholesky | "
        "lanczos (Krylov square root) | auto (Cholesky up to 150 particles)",
        word(("auto", "cholesky", "lanczos")), "hydro_sqrt_method"),
@@ -566,7 +571,7 @@ hydrodynamics               // many-body hydrodynamics, overdamped steps (lockst
     enabled     false;
     interactions true;      // RPY grand mobility of all particles (false: self only)
     wallHindrance false;    // self mobility near the nearest wall, with its drift
-    level       FT;
+    level       FT;         // FT | FTS (stresslets: the ambient strain acts)
     sqrtMethod  auto;       // auto | cholesky | lanczos
     lanczosTol  1e-6;
     lubrication false;      // near-field lubrication of close pairs (<= 1000 particles)
