@@ -1014,9 +1014,11 @@ def report(a, runs: list[dict], meta: dict) -> dict:
                         row["lost"] = n - s["active"] - \
                             ((s["deposited"] or {}).get("total") or 0) - \
                             ((s["escaped"] or {}).get("total") or 0)
-                        row["timings_1step"] = {k: median([r["summary"]["timings"][k]
-                                                           for r in t1])
-                                                for k in t1[0]["summary"]["timings"]}
+                        # the numeric timings only (the summary also holds sub-tables)
+                        row["timings_1step"] = {
+                            k: median([r["summary"]["timings"][k] for r in t1])
+                            for k, v in t1[0]["summary"]["timings"].items()
+                            if isinstance(v, (int, float))}
                     row_of[(solver, c)] = row
                     res["headline"].append(row)
             for c in cores:
