@@ -38,6 +38,7 @@ from cfpd_foam.validation.meshlevels import (
     checkmesh_quality,
     level_size,
     merge_level_files,
+    with_ext,
 )
 
 STK_DEFAULT = [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.5]
@@ -195,7 +196,7 @@ def write_levels(meta: dict, out_base: Path) -> None:
     levels, stks = meta["levels"], meta["stk"]
     out = out_base.with_name(out_base.name + "_levels")
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out.with_suffix(".csv"), "w", newline="") as f:
+    with open(with_ext(out, ".csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["case", "h_m", "cells", "max_non_orth_deg", "max_skewness",
                     "max_aspect_ratio", *COLUMNS[:-1]])
@@ -205,17 +206,17 @@ def write_levels(meta: dict, out_base: Path) -> None:
                 w.writerow([lv["case"], lv["h_m"], q["cells"], q["max_non_orth_deg"],
                             q["max_skewness"], q["max_aspect_ratio"],
                             *[r.get(k) for k in COLUMNS[:-1]]])
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    with_ext(out, ".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels, stks)
     if len({lv['h_m'] for lv in levels}) >= 3:     # three distinct mesh sizes
         table += ("\nLinear fit eta = eta0 + c h over the levels (weights 1/s.e.^2):\n\n"
                   + fit_table(levels, stks))
-    out.with_suffix(".md").write_text(table)
-    plot_levels(levels, stks, out.with_suffix(".png"),
+    with_ext(out, ".md").write_text(table)
+    plot_levels(levels, stks, with_ext(out, ".png"),
                 f"90-degree bend, mesh convergence, {meta['n_per_stk']} particles per point, "
                 f"dt = {meta['dt_s']} s")
     print(table)
-    print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
+    print(f"wrote {with_ext(out, '.csv')}, .json, .md, .png")
 
 
 def main(argv=None) -> int:
@@ -266,7 +267,7 @@ def main(argv=None) -> int:
               f"{r['eta_pui_laminar']:.4f}), Re_p max {r['Re_p_max']:.3g}, "
               f"{r['wall_s']:.1f} s", flush=True)
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(a.out.with_suffix(".csv"), "w", newline="") as f:
+    with open(with_ext(a.out, ".csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(COLUMNS)
         for r in rows:
@@ -274,10 +275,10 @@ def main(argv=None) -> int:
     meta = {"case": str(a.case), "n_per_stk": a.n, "dt_s": a.dt, "end_s": a.end,
             "stokes_definition": "Stk = rho_p d^2 Cc U / (9 mu D) = tau_p U / a",
             "U_mean_m_s": rows[0]["U_mean_m_s"], "D_m": rows[0]["D_m"], "rows": rows}
-    a.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    with_ext(a.out, ".json").write_text(json.dumps(meta, indent=1))
     re = rows[0]["U_mean_m_s"] * rows[0]["D_m"] / 1.516e-5
     title = f"90-degree bend, R0 = 5.7, Re = {re:.0f}, {a.n} particles per point ({a.case})"
-    plot(rows, a.out.with_suffix(".png"), title)
+    plot(rows, with_ext(a.out, ".png"), title)
     hdr = (f"{'Stk':>6} {'d [um]':>7} {'eta':>7} {'+-':>6} {'Stokes':>7} {'Pui lam':>7} "
            f"{'Pui turb':>8} {'Re_p max':>8} {'SN needed':>9}")
     print(hdr)
@@ -287,7 +288,7 @@ def main(argv=None) -> int:
               f"{r['eta_std']:6.4f} {es:>7} {r['eta_pui_laminar']:7.4f} "
               f"{r['eta_pui_turbulent']:8.4f} {r['Re_p_max']:8.3g} "
               f"{'yes' if r['needs_schiller_naumann'] else 'no':>9}")
-    print(f"wrote {a.out.with_suffix('.csv')}, .json, .png")
+    print(f"wrote {with_ext(a.out, '.csv')}, .json, .png")
     return 0
 
 

@@ -44,6 +44,7 @@ from cfpd_foam.validation.meshlevels import (
     checkmesh_quality,
     level_size,
     merge_level_files,
+    with_ext,
 )
 
 D_DEFAULT_UM = [0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 10.0]
@@ -178,7 +179,7 @@ def write_levels(meta: dict, out_base: Path) -> None:
     out = out_base.with_name(out_base.name + "_levels")
     out.parent.mkdir(parents=True, exist_ok=True)
     keys = [k for k in COLUMNS if not k.startswith("eta_no_vdw")]
-    with open(out.with_suffix(".csv"), "w", newline="") as f:
+    with open(with_ext(out, ".csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["case", "hs_m", "cells", "max_non_orth_deg", "max_skewness",
                     "max_aspect_ratio", *keys])
@@ -187,12 +188,12 @@ def write_levels(meta: dict, out_base: Path) -> None:
             for r in lv["runs"]:
                 w.writerow([lv["case"], lv["hs_m"], q["cells"], q["max_non_orth_deg"],
                             q["max_skewness"], q["max_aspect_ratio"], *[r.get(k) for k in keys]])
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    with_ext(out, ".json").write_text(json.dumps(meta, indent=1))
     table = levels_table(levels)
-    out.with_suffix(".md").write_text(table)
-    plot_levels(levels, meta, out.with_suffix(".png"))
+    with_ext(out, ".md").write_text(table)
+    plot_levels(levels, meta, with_ext(out, ".png"))
     print(table)
-    print(f"wrote {out.with_suffix('.csv')}, .json, .md, .png")
+    print(f"wrote {with_ext(out, '.csv')}, .json, .md, .png")
 
 
 def plot_levels(levels: list[dict], meta: dict, path: Path) -> None:
@@ -284,7 +285,7 @@ def main(argv=None) -> int:
     args_for_plot = argparse.Namespace(density=a.density, rho_f=998.2, mu=998.2 * 1.0034e-6,
                                        temperature=293.15, hamaker=a.hamaker)
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(a.out.with_suffix(".csv"), "w", newline="") as f:
+    with open(with_ext(a.out, ".csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(COLUMNS)
         for r in rows:
@@ -294,10 +295,10 @@ def main(argv=None) -> int:
             "definition": "eta = I / (pi a_c^2 U C0) = (N_dep/N_inj) Q_in / (pi a_c^2 U)",
             "a_c_m": geo.a_c, "U_m_s": geo.U, "porosity": geo.porosity, "Q_in_m3_s": geo.q_in,
             "rows": rows}
-    a.out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    with_ext(a.out, ".json").write_text(json.dumps(meta, indent=1))
     title = (f"Happel cell f = {geo.porosity}, d_c = {2e3 * geo.a_c:.2g} mm, U = {geo.U:.2g} "
              f"m/s, {a.n} particles per point, dt = {a.dt} s ({a.case})")
-    plot(rows, geo, args_for_plot, a.out.with_suffix(".png"), title)
+    plot(rows, geo, args_for_plot, with_ext(a.out, ".png"), title)
     print(f"{'d [um]':>7} {'Pe':>9} {'eta':>8} {'lo95':>8} {'hi95':>8} {'no vdW':>8} "
           f"{'classic':>8} {'eta_D':>8} {'eta_I':>8} {'eta_G':>8} {'TE':>8}")
     for r in rows:
@@ -306,7 +307,7 @@ def main(argv=None) -> int:
               f"{r['eta_lo95']:8.4g} {r['eta_hi95']:8.4g} {nv:>8} {r['eta_classical']:8.4g} "
               f"{r['eta_D_levich']:8.4g} {r['eta_I']:8.4g} {r['eta_G']:8.4g} "
               f"{r['eta_0_TE']:8.4g}")
-    print(f"wrote {a.out.with_suffix('.csv')}, .json, .png")
+    print(f"wrote {with_ext(a.out, '.csv')}, .json, .png")
     return 0
 
 

@@ -63,3 +63,12 @@ def test_merge_level_files(tmp_path):
     c.write_text("{}")
     with pytest.raises(ValueError, match=r"c\.json: not the JSON file of a --levels run"):
         merge_level_files([a, c], ["n"], "h_m")
+
+
+def test_output_stem_keeps_its_dots(tmp_path):
+    """``--out run_0.1`` writes run_0.1.csv: a Stk or size in the stem is not taken for an
+    extension (with_suffix would write run_0.csv and runs would overwrite each other)."""
+    from cfpd_foam.validation.meshlevels import with_ext
+
+    assert with_ext(tmp_path / "bend_0.1", ".csv") == tmp_path / "bend_0.1.csv"
+    assert with_ext(tmp_path / "bend", ".json").name == "bend.json"

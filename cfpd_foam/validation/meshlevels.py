@@ -120,3 +120,9 @@ def merge_level_files(paths: Sequence[Path], same: Sequence[str], size_key: str)
     merged["levels"] = sorted((lv for m in metas for lv in m["levels"]),
                               key=lambda lv: -float(lv[size_key]))
     return merged
+
+
+def with_ext(stem: Path, ext: str) -> Path:
+    """The output file ``stem`` + ``ext`` (``--out bend_0.1`` gives ``bend_0.1.csv``, not
+    ``bend_0.csv``: the stem is never cut at a dot)."""
+    return stem.with_name(stem.name + ext)
