@@ -146,8 +146,8 @@ def test_error_falls_with_refinement(pipe_loaded, tmp_path):
     shutil.copytree(CASES / "bin", root / "bin")
     shutil.copytree(CASES / "pipe", root / "pipe", ignore=shutil.ignore_patterns(
         ".cfpd_cache", "postProcessing", "[1-9]*", "log.*", "*.msh", "polyMesh"))
-    # the flow is steady after ~0.1 s (residuals < 1e-5, see log.summary): 0.3 s suffices
-    fine = solve(root / "pipe", "-h", "0.8e-4", "-T", "0.3")
+    # the flow is steady after ~0.1 s (residuals < 1e-5, see log.summary): 0.15 s suffices
+    fine = solve(root / "pipe", "-h", "0.8e-4", "-T", "0.15")
     e_c = poiseuille_errors(pipe_loaded)
     e_f = poiseuille_errors(load_case(fine, use_cache=False))
     print("coarse", e_c, "fine", e_f)
