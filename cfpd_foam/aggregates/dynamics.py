@@ -45,6 +45,22 @@ def rotation_matrix(q0, q1, q2, q3, r):
     r[2, 2] = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
 
 
+@nb.njit(cache=True, inline="always")
+def body_strain(grad, k, r, e, eb):
+    """The rate of strain E = (G + G^T)/2 of grad[k] (3, 3) [1/s] into e, and in the body
+    frame of rotation matrix r, R^T E R, into eb (both (3, 3), written)."""
+    for i in range(3):
+        for j in range(3):
+            e[i, j] = 0.5 * (grad[k, i, j] + grad[k, j, i])
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for p in range(3):
+                for m in range(3):
+                    s += r[p, i] * e[p, m] * r[m, j]
+            eb[i, j] = s
+
+
 @nb.njit(cache=True)
 def draw_xi(rng, active, xi):
     """xi (A, K) standard normals (K = 6 overdamped, 12 inertial) from each active
@@ -90,17 +106,8 @@ def rigid_step(active, q, mob, sqm, shear, fax, u0, om0, grad, lapu, force, torq
                 theta[k, j] = 0.0
             continue
         rotation_matrix(q[k, 0], q[k, 1], q[k, 2], q[k, 3], r)
-        for i in range(3):
-            for j in range(3):
-                e[i, j] = 0.5 * (grad[k, i, j] + grad[k, j, i])
-        # body-frame E = R^T E R, F, T, lap U and xi (rotated into the body frame)
-        for i in range(3):
-            for j in range(3):
-                s = 0.0
-                for p in range(3):
-                    for m in range(3):
-                        s += r[p, i] * e[p, m] * r[m, j]
-                eb[i, j] = s
+        body_strain(grad, k, r, e, eb)
+        # F, T, lap U and xi rotated into the body frame
         for i in range(3):
             f = 0.0
             t = 0.0

@@ -31,7 +31,7 @@ import numba as nb
 import numpy as np
 
 from ..integrators.quaternion import rotate_quat
-from .dynamics import rotation_matrix
+from .dynamics import body_strain, rotation_matrix
 from .mobility import rigid_matrix
 
 
@@ -131,16 +131,7 @@ def inertial_step(active, q, v, phi, sq, mob, shear, fax, u0, om0, grad, lapu, f
                 theta[k, j] = 0.0
             continue
         rotation_matrix(q[k, 0], q[k, 1], q[k, 2], q[k, 3], r)
-        for i in range(3):
-            for j in range(3):
-                e[i, j] = 0.5 * (grad[k, i, j] + grad[k, j, i])
-        for i in range(3):
-            for j in range(3):
-                s = 0.0
-                for p in range(3):
-                    for m in range(3):
-                        s += r[p, i] * e[p, m] * r[m, j]
-                eb[i, j] = s
+        body_strain(grad, k, r, e, eb)
         for i in range(3):
             f = 0.0
             t = 0.0
