@@ -334,6 +334,14 @@ def walk_from(geo, neighbours, c, x0, y0, z0, x1, y1, z1, s0, s1, s2, s3, e0, e1
 @nb.njit(cache=True, inline="always")
 def closest_point_triangle(px, py, pz, t):
     """Closest point to p on triangle t = (a, b, c) flattened (9,); Ericson 2005, 5.1.5."""
+    x, y, z, _interior = closest_point_triangle_where(px, py, pz, t)
+    return x, y, z
+
+
+@nb.njit(cache=True, inline="always")
+def closest_point_triangle_where(px, py, pz, t):
+    """``closest_point_triangle`` and whether the point is inside the triangle (p's
+    projection on its plane, not a vertex or an edge point): (x, y, z, interior)."""
     ax, ay, az = t[0], t[1], t[2]
     abx, aby, abz = t[3] - ax, t[4] - ay, t[5] - az
     acx, acy, acz = t[6] - ax, t[7] - ay, t[8] - az
@@ -341,47 +349,62 @@ def closest_point_triangle(px, py, pz, t):
     d1 = abx * apx + aby * apy + abz * apz
     d2 = acx * apx + acy * apy + acz * apz
     if d1 <= 0.0 and d2 <= 0.0:
-        return ax, ay, az
+        return ax, ay, az, False
     bpx, bpy, bpz = px - t[3], py - t[4], pz - t[5]
     d3 = abx * bpx + aby * bpy + abz * bpz
     d4 = acx * bpx + acy * bpy + acz * bpz
     if d3 >= 0.0 and d4 <= d3:
-        return t[3], t[4], t[5]
+        return t[3], t[4], t[5], False
     vc = d1 * d4 - d3 * d2
     if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
         v = d1 / (d1 - d3)
-        return ax + v * abx, ay + v * aby, az + v * abz
+        return ax + v * abx, ay + v * aby, az + v * abz, False
     cpx, cpy, cpz = px - t[6], py - t[7], pz - t[8]
     d5 = abx * cpx + aby * cpy + abz * cpz
     d6 = acx * cpx + acy * cpy + acz * cpz
     if d6 >= 0.0 and d5 <= d6:
-        return t[6], t[7], t[8]
+        return t[6], t[7], t[8], False
     vb = d5 * d2 - d1 * d6
     if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
         w = d2 / (d2 - d6)
-        return ax + w * acx, ay + w * acy, az + w * acz
+        return ax + w * acx, ay + w * acy, az + w * acz, False
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
         w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return (t[3] + w * (t[6] - t[3]), t[4] + w * (t[7] - t[4]), t[5] + w * (t[8] - t[5]))
+        return (t[3] + w * (t[6] - t[3]), t[4] + w * (t[7] - t[4]), t[5] + w * (t[8] - t[5]),
+                False)
     denom = 1.0 / (va + vb + vc)
     v = vb * denom
     w = vc * denom
-    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, True
+
+
+# faces whose unit normals and plane offsets agree to this (relative to the mesh's size
+# for the offsets) share a plane id in ``wall_face_bounds``
+PLANE_TOL = 1e-10
 
 
 def wall_face_bounds(mesh: TetMesh) -> np.ndarray:
-    """(B, 5) per boundary face: centroid (3) [m], radius of the sphere about the centroid
-    holding the face [m], plane offset n . centroid [m] (n = bface_normal).
+    """(B, 6) per boundary face: centroid (3) [m], radius of the sphere about the centroid
+    holding the face [m], plane offset n . centroid [m] (n = bface_normal), and a plane id
+    (a float holding an integer): faces in one plane, normals and offsets equal to
+    ``PLANE_TOL``, share it (faces that straddle a rounding step may get two ids, which
+    only costs ``nearest_wall_kept`` a search).
 
     Used by ``wall_gap_bound`` for cheap lower bounds of point-face distances.
     """
     x = mesh.bface_xyz.reshape(-1, 3, 3)
     c = x.mean(axis=1)
-    out = np.empty((x.shape[0], 5))
+    out = np.empty((x.shape[0], 6))
     out[:, :3] = c
     out[:, 3] = np.linalg.norm(x - c[:, None], axis=2).max(axis=1) * (1.0 + 1e-12)
     out[:, 4] = np.einsum("ij,ij->i", mesh.bface_normal, c)
+    if x.shape[0]:
+        size = float(np.ptp(mesh.points, axis=0).max()) or 1.0
+        key = np.empty((x.shape[0], 4), np.int64)
+        key[:, :3] = np.round(mesh.bface_normal / PLANE_TOL)
+        key[:, 3] = np.round(out[:, 4] / (PLANE_TOL * size))
+        out[:, 5] = np.unique(key, axis=0, return_inverse=True)[1].ravel()
     return out
 
 
@@ -422,6 +445,65 @@ def nearest_wall(wall_ptr, wall_idx, bface_xyz, c, px, py, pz):
             bf = f
             qx, qy, qz = cx, cy, cz
     return np.sqrt(best), bf, qx, qy, qz
+
+
+# safety of a kept nearest face (``nearest_wall_kept``): its margin over the runner-up is
+# shortened by this fraction of the runner-up's distance, far above the rounding of the
+# distances (~1e-15 relative), so that a kept face is the one the full search would find
+KEEP_TOL = 1e-9
+
+
+@nb.njit(cache=True, inline="always")
+def nearest_wall_kept(wall_ptr, wall_idx, bface_xyz, wall_bounds, c, px, py, pz, kept):
+    """``nearest_wall`` (distance [m], face or -1) of point p in tet c, reusing a kept
+    answer: kept = (face, tet, margin [m]) from the previous call, margin a lower bound of
+    (distance to the nearest listed face *not in the face's plane*) - (distance to the
+    face), which the caller reduces by twice each displacement of p (both distances change
+    by at most it).  While p stays in that tet, the margin is positive and p's projection
+    on the face's plane is inside the face, the face is still the nearest: no face of
+    another plane is nearer (the margin), and none of its own plane (their distance is at
+    least that to the plane, which the face attains).  Then only its distance is computed
+    (one closest-point test instead of one per listed face); otherwise the full search,
+    which also finds the margin (plane ids: column 5 of ``wall_face_bounds``).  The
+    distance is the full search's, bit for bit; so is the face, unless a face of the same
+    plane is within rounding of it.  Returns (distance, face, kept'); kept = (-1, -1,
+    0.0): none yet."""
+    f0, c0, margin = kept
+    if c0 == c:
+        if f0 < 0:
+            return np.inf, -1, kept
+        if margin > 0.0:
+            cx, cy, cz, inside = closest_point_triangle_where(px, py, pz, bface_xyz[f0])
+            if inside:
+                return (np.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2), f0, kept)
+    best = np.inf
+    other = np.inf     # the nearest face not in the plane of the nearest so far
+    bf = -1
+    plane = -1.0
+    inside_best = False
+    for j in range(wall_ptr[c], wall_ptr[c + 1]):
+        f = wall_idx[j]
+        cx, cy, cz, inside = closest_point_triangle_where(px, py, pz, bface_xyz[f])
+        d2 = (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2
+        pf = wall_bounds[f, 5]
+        if d2 < best:
+            if pf != plane:
+                other = best
+            best = d2
+            bf = f
+            plane = pf
+            inside_best = inside
+        elif pf != plane and d2 < other:
+            other = d2
+    d = np.sqrt(best)
+    if not inside_best:
+        margin = -1.0    # nearest at an edge or a vertex: search again next time
+    elif other < np.inf:
+        d_other = np.sqrt(other)
+        margin = d_other - d - KEEP_TOL * d_other
+    else:
+        margin = np.inf
+    return d, bf, (bf, c, margin)
 
 
 # The set-up loops over points, tets and faces below are serial kernels run on chunks

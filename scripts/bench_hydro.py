@@ -130,18 +130,17 @@ def child_inertial(n: int, method: str, reps: int) -> dict:
 
 
 def wall_cost(n: int = 100_000, reps: int = 20) -> dict:
-    """ns per particle of normal_mobility + parallel_mobility in a numba loop, against the
-    same loop reading the gap only."""
+    """ns per particle of ``wall_factor_row`` (all six wall factors of the hindered step)
+    in a numba loop, against the same loop reading the gap only."""
     import numba as nb
 
-    from cfpd_foam.physics.hydro.wall import normal_mobility, parallel_mobility
+    from cfpd_foam.physics.hydro.wall import wall_factor_row
 
     @nb.njit
     def with_wall(h, a, out):
         for i in range(h.shape[0]):
-            fn, dfn = normal_mobility(h[i], a[i])
-            fp, _ = parallel_mobility(h[i], a[i])
-            out[i] = fn + fp + dfn * a[i]
+            fn, dfn, fp, frp, frn, g = wall_factor_row(h[i], a[i])
+            out[i] = fn + fp + frp + frn + g + dfn * a[i]
 
     @nb.njit
     def without(h, a, out):
@@ -171,13 +170,15 @@ _HINDER = ("hydrodynamics.enabled=true", "hydrodynamics.interactions=false",
            "hydrodynamics.wallHindrance=true")
 
 
-def wall_run(case: str, n: int) -> dict:
+def wall_run(case: str, n: int, reps: int = 3) -> dict:
     """Tracking CPU time [s] of ``n`` non-interacting Brownian spheres near the walls of
-    ``case``, without hindrance, with it (fused) and with it on the lockstep driver; a
-    first untimed pass of each warms the kernel caches."""
+    ``case``, without hindrance, with it (fused) and with it on the lockstep driver: a
+    first untimed run of each warms the kernel caches, then ``reps`` rounds run the
+    variants one after the other (so that a slow spell of a shared machine falls on all
+    of them); the ratio is that of the medians."""
     variants = {"no hindrance (fused)": (), "wall hindrance (fused)": _HINDER,
                 "wall hindrance (lockstep)": ("driver=lockstep",) + _HINDER}
-    out = {}
+    cmds = {}
     for k, (name, extra) in enumerate(variants.items()):
         tag = f"bench_wall_{k}"
         cmd = [sys.executable, "-m", "cfpd_foam.track", case, "--n", str(n), "--model",
@@ -185,15 +186,19 @@ def wall_run(case: str, n: int) -> dict:
                "--threads", "1", "--name", tag, "--overwrite", "--no-progress"]
         for x in _WALL_SETS + extra:
             cmd += ["--set", x]
-        for _warm in range(2):
+        cmds[name] = (cmd, Path(case) / "postProcessing" / "cfpd" / tag / "summary.json")
+        subprocess.run(cmd, check=True, capture_output=True)
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    for _rep in range(reps):
+        for name, (cmd, summ) in cmds.items():
             subprocess.run(cmd, check=True, capture_output=True)
-        summ = Path(case) / "postProcessing" / "cfpd" / tag / "summary.json"
-        t = json.loads(summ.read_text())["timings"]
-        out[name] = {"tracking_cpu_s": t["tracking_cpu_s"], "tracking_s": t["tracking_s"]}
-    base = out["no hindrance (fused)"]["tracking_cpu_s"]
+            times[name].append(json.loads(summ.read_text())["timings"]["tracking_cpu_s"])
+    out = {name: {"tracking_cpu_s": t, "median_s": float(np.median(t)), "min_s": min(t)}
+           for name, t in times.items()}
+    base = out["no hindrance (fused)"]["median_s"]
     for r in out.values():
-        r["ratio_to_no_hindrance"] = base / r["tracking_cpu_s"]
-    return {"n": n, "steps": 20, "runs": out}
+        r["ratio_to_no_hindrance"] = base / r["median_s"]
+    return {"n": n, "steps": 20, "reps": reps, "runs": out}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -212,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wall-run", metavar="CASE",
                     help="time the wall-hindered self mobility in this solved channel case")
     ap.add_argument("--wall-n", type=int, default=100_000)
+    ap.add_argument("--wall-reps", type=int, default=3)
     ap.add_argument("--out", default="bench_out/bench_hydro.json")
     ap.add_argument("--child", nargs=4, metavar=("N", "METHOD", "REPS", "PRECOND"),
                     help=argparse.SUPPRESS)
@@ -253,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     wins = first_win("cholesky", "lanczos")
     wins_inertial = first_win("inertial-dense", "inertial-lanczos")
     wc = wall_cost() if not args.no_wall_cost else {}
-    wr = wall_run(args.wall_run, args.wall_n) if args.wall_run else {}
+    wr = wall_run(args.wall_run, args.wall_n, args.wall_reps) if args.wall_run else {}
     print("\n| N | method | s/step | CPU s/step | peak RSS MB | Lanczos iterations |\n"
           "|---|---|---|---|---|---|")
     for r in rows:
@@ -273,8 +279,10 @@ def main(argv: list[str] | None = None) -> int:
     if wr:
         print(f"\nwall hindrance, {wr['n']:.0e} non-interacting, ratio to no hindrance "
               f"({wr['steps']} steps, tracking CPU s):")
+        print("| run | median [s] | min [s] | ratio (medians) |")
         for name, r in wr["runs"].items():
-            print(f"| {name} | {r['tracking_cpu_s']:.3f} | {r['ratio_to_no_hindrance']:.2f} |")
+            print(f"| {name} | {r['median_s']:.3f} | {r['min_s']:.3f} | "
+                  f"{r['ratio_to_no_hindrance']:.2f} |")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"machine": platform.platform(), "rows": rows,

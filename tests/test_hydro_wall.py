@@ -47,6 +47,19 @@ def test_parallel_far_is_faxen(ha):
     assert abs(wall.rotation_normal(ha * A, A)[0] - (1 - x**3 / 8)) < 0.3 * x**6 + 1e-12
 
 
+@pytest.mark.parametrize("ha", (1.0 + 1e-4, 1.001, 1.1, 1.5, 2.0, 5.0, 20.0, 1e3))
+def test_rotation_normal_is_jefferys_series(ha):
+    """The Chebyshev recurrence of ``rotation_normal`` sums Jeffery's series
+    1/f = sum_k (sinh alpha / sinh k alpha)^3, cosh alpha = h/a, evaluated here term by
+    term with hyperbolic functions to 1e-16 (the k-th term falls as e^(-3(k-1) alpha),
+    or as k^-3 near contact, where 10^5 terms leave 5e-11): equal to 1e-10 relative."""
+    al = math.acosh(ha)
+    k = np.arange(1, 100_001, dtype=float)
+    k = k[k * al < 300]
+    s = float(np.sum((math.sinh(al) / np.sinh(k * al)) ** 3))
+    assert abs(wall.rotation_normal(ha * A, A)[0] * s - 1) < 1e-10
+
+
 def test_near_contact_limits():
     """At eps = gap/a = 1e-5 the parallel and rotational mobilities are the torque-free
     (force-free) inversions of Goldman, Cox & Brenner's lubrication resistances, and the

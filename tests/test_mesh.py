@@ -4,10 +4,13 @@ import numpy as np
 import pytest
 
 from cfpd_foam.mesh import (
+    KEEP_TOL,
     WALK_BOUNDARY,
     WALK_INSIDE,
     bary,
     locate,
+    nearest_wall,
+    nearest_wall_kept,
     tetmesh_from_tets,
     walk,
     wall_candidates,
@@ -182,6 +185,60 @@ def test_wall_gap_bound_is_a_lower_bound_and_tight_near_a_wall():
     lbc = np.array([wall_gap_bound(ptr, idx, m.bface_normal, wb, c, *x)
                     for c, x in zip(cf, fc, strict=True)])
     np.testing.assert_allclose(lbc, dfc, atol=1e-12)
+
+
+def test_wall_face_bounds_plane_ids():
+    """Column 5 of wall_face_bounds: the faces of each side of a box share one plane id,
+    and the six sides have six (the faces of one patch, here one plane)."""
+    m = box_mesh((5, 4, 6), (0, 0, 0), (1.0, 0.8, 1.2))
+    plane = wall_face_bounds(m)[:, 5]
+    assert np.unique(plane).size == 6
+    for pid in np.unique(plane):
+        assert np.unique(m.bface_patch[plane == pid]).size == 1
+
+
+@pytest.mark.parametrize("which", ["box", "cube5"])
+def test_nearest_wall_kept_is_the_full_search(which):
+    """nearest_wall_kept along 300 random walks of 200 steps (sigma 0.01 per axis), the
+    caller shrinking the margin by twice each step as the kernel does: the distance
+    equals the full search's bit for bit at every step, the face is the same or one of
+    its plane at the same distance, and most calls reuse the kept face (the cheap path is
+    the one tested).  Box: 1 x 0.8 x 1.2 in 720 tets, half the walks starting near the
+    floor, crossing tets and faces' regions; cube5: the cube in 5 tets, where the central
+    tet lists every face and a walk inside it moves its projection from one floor
+    triangle to the next (the kept face's "inside" test)."""
+    if which == "box":
+        hi = np.array([1.0, 0.8, 1.2])
+        m = box_mesh((5, 4, 6), (0, 0, 0), tuple(hi))
+    else:
+        hi = np.ones(3)
+        m = cube(CUBE5)
+    ptr, idx = wall_candidates(m, np.ones(6, dtype=bool), a_max=0.25)
+    wb = wall_face_bounds(m)
+    rng = np.random.default_rng(11)
+    p = 0.02 + rng.random((300, 3)) * (hi - 0.04)
+    p[:150, 2] = 0.01 + 0.1 * rng.random(150)   # half near the floor, under its faces
+    cells = locate(m, p)
+    kept = [(-1, -1, 0.0)] * p.shape[0]
+    reused = calls = 0
+    for _ in range(200):
+        for i in range(p.shape[0]):
+            d, f, k_new = nearest_wall_kept(ptr, idx, m.bface_xyz, wb, cells[i], *p[i],
+                                            kept[i])
+            d_ref, f_ref, _, _, _ = nearest_wall(ptr, idx, m.bface_xyz, cells[i], *p[i])
+            assert d == d_ref
+            assert f == f_ref or (wb[f, 5] == wb[f_ref, 5])
+            reused += k_new == kept[i]
+            calls += 1
+            kept[i] = k_new
+        step = rng.normal(0.0, 0.01, p.shape)
+        p_new = np.clip(p + step, 1e-3, hi - 1e-3)
+        moved = np.linalg.norm(p_new - p, axis=1)
+        p = p_new
+        cells = locate(m, p)
+        kept = [(f, c, mg - 2.0 * mv * (1.0 + KEEP_TOL))
+                for (f, c, mg), mv in zip(kept, moved, strict=True)]
+    assert reused > 0.5 * calls
 
 
 def test_candidates_include_faces_of_other_tets():

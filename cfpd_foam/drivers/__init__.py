@@ -59,7 +59,7 @@ class RunSetup:
     dt [s], kT [J], rho_f [kg/m^3], mu [Pa s], J = I / (m a^2); faxen, rotation switches;
     scheme (N,) int8; coef (N, N_COEF) step coefficients; terms {name: (k,) packed
     parameters}, par their concatenation; patch_action / patch_en / patch_et (P,);
-    wall_ptr / wall_idx wall lists for radius wall_reach [m], wall_bounds (B, 5);
+    wall_ptr / wall_idx wall lists for radius wall_reach [m], wall_bounds (B, 6);
     gap (N,) the wall skin [m]; stats (N, N_STATS) counters; driver 'fused' | 'lockstep';
     drag_factor (N,) the constant drag corrections (1 / Cc); schiller_naumann: the
     per-step finite-Re drag correction.

@@ -70,7 +70,7 @@ from cfpd_foam.integrators.ou import (
 )
 from cfpd_foam.integrators.quaternion import rotate_quat
 from cfpd_foam.integrators.rk4 import rk4_velocity
-from cfpd_foam.mesh import BARY_TOL, bary, nearest_wall
+from cfpd_foam.mesh import BARY_TOL, KEEP_TOL, bary, nearest_wall_kept
 from cfpd_foam.particles import ACTIVE, INVALID
 from cfpd_foam.physics.hydro.wall import hindered_self_step
 from cfpd_foam.physics.resistance.schiller_naumann import schiller_naumann_factor
@@ -222,19 +222,21 @@ def sample_and_forces(geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, fc,
     return ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz
 
 
-@nb.njit(cache=True)
-def wall_hindered_update(wall_ptr, wall_idx, bface_xyz, bface_normal, R, c, rx, ry, rz, a,
-                         smp, st):
+@nb.njit(cache=True, inline="always")
+def wall_hindered_update(wall_ptr, wall_idx, bface_xyz, bface_normal, wall_bounds, R, c, rx,
+                         ry, rz, a, smp, st, wkeep):
     """The overdamped step of a sphere of radius a [m] at (rx, ry, rz) [m] in tet c with
     its wall-hindered self mobility (``wall.hindered_self_step``), relative to the
-    nearest wall face of the tet's wall list (``mesh.nearest_wall``: none, free mobility)
-    with kT = R[8] [J]; smp as in ``integrate_and_move``.  Six normals from the
-    particle's stream st, in the order of ``interactions.draw_normals`` (the lockstep
-    path's).  Returns (displacement (3) [m], velocity (3) [m/s], rotation vector (3)
-    [rad], angular velocity (3) [rad/s], st'), the velocities displacement / dt as the
-    lockstep path leaves them."""
+    nearest wall face of the tet's wall list (``mesh.nearest_wall``: none, free mobility;
+    found by ``mesh.nearest_wall_kept`` from the kept answer wkeep of the particle's
+    previous step) with kT = R[8] [J]; smp as in ``integrate_and_move``.  Six normals
+    from the particle's stream st, in the order of ``interactions.draw_normals`` (the
+    lockstep path's).  Returns (displacement (3) [m], velocity (3) [m/s], rotation
+    vector (3) [rad], angular velocity (3) [rad/s], st', wkeep'), the velocities
+    displacement / dt as the lockstep path leaves them."""
     mu, dt, kT = R[1], R[2], R[8]
-    h, f, _qx, _qy, _qz = nearest_wall(wall_ptr, wall_idx, bface_xyz, c, rx, ry, rz)
+    h, f, wkeep = nearest_wall_kept(wall_ptr, wall_idx, bface_xyz, wall_bounds, c, rx, ry,
+                                    rz, wkeep)
     if f >= 0:
         nrm = (bface_normal[f, 0], bface_normal[f, 1], bface_normal[f, 2])
     else:
@@ -254,13 +256,13 @@ def wall_hindered_update(wall_ptr, wall_idx, bface_xyz, bface_normal, R, c, rx, 
         1.0 / beta, 1.0 / beta_r, a, h, nrm, (smp[6], smp[7], smp[8]), torque,
         (smp[0], smp[1], smp[2]), (smp[3], smp[4], smp[5]), kT, (x0, x1, x2, x3, x4, x5), dt)
     return (d[0], d[1], d[2], d[0] / dt, d[1] / dt, d[2] / dt, th[0], th[1], th[2],
-            th[0] / dt, th[1] / dt, th[2] / dt, st)
+            th[0] / dt, th[1] / dt, th[2] / dt, st, wkeep)
 
 
 @nb.njit(cache=True, inline="always")
 def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds,
                        wall_ptr, wall_idx, patch_action, patch_en, patch_et, cyc, R, cf, smp,
-                       c, lam, pos, vel, spin, quat, gap, st_rng, a, sch, t_now):
+                       c, lam, pos, vel, spin, quat, gap, st_rng, a, sch, t_now, wkeep):
     """Phase 2 of a step of a particle: update, walk, boundaries, wall contact.
 
     The mesh arrays (the mesh tuple without tets) and the patch table (patch_action,
@@ -278,6 +280,10 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
     Wall contact uses a skin: ``gap`` is a lower bound of the particle's distance to the
     nearest wall minus its radius, reduced by each displacement; the nearest wall face is
     searched only when it reaches zero (-1: search now).
+
+    wkeep = (face, tet, margin): the nearest wall face kept from the particle's previous
+    step for the wall-hindered update (``mesh.nearest_wall_kept``; (-1, -1, 0.0): none),
+    returned updated as the last item (only a ``WALL_HINDRANCE`` build reads it).
     """
     dt, J, wall_reach = R[2], R[5], R[6]
     ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = smp
@@ -311,8 +317,9 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
         # overdamped, wall-hindered self mobility (no interactions): the step of
         # ``physics.hydro.step`` for one sphere, at the exact distance to its nearest wall
         (dx, dy, dz, vx, vy, vz, thx, thy, thz, wx, wy, wz,
-         st_rng) = wall_hindered_update(wall_ptr, wall_idx, bface_xyz, bface_normal, R, c,
-                                        rx, ry, rz, a, smp, st_rng)
+         st_rng, wkeep) = wall_hindered_update(wall_ptr, wall_idx, bface_xyz, bface_normal,
+                                               wall_bounds, R, c, rx, ry, rz, a, smp, st_rng,
+                                               wkeep)
         if ROTATION:
             q0, q1, q2, q3 = rotate_quat(q0, q1, q2, q3, thx, thy, thz)
     else:
@@ -370,7 +377,7 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
     if not math.isfinite(dx + dy + dz + vx + vy + vz + wx + wy + wz + q0 + q1 + q2 + q3):
         return (c, l0, l1, l2, l3, rx, ry, rz, v_old[0], v_old[1], v_old[2], v_old[3],
                 v_old[4], v_old[5], quat[0], quat[1], quat[2], quat[3], gap, st_rng,
-                INVALID, -1, t_now, 0, 0, 0, 0)
+                INVALID, -1, t_now, 0, 0, 0, 0, wkeep)
 
     # ---- move: in the tet (most steps), or walk with the patch actions (``move``)
     x1, y1, z1 = rx + dx, ry + dy, rz + dz
@@ -387,7 +394,7 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
             (wx, wy, wz), (q0, q1, q2, q3), a, J, sch, dt, t_now)
         if fate != ACTIVE:
             return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap,
-                    st_rng, fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
+                    st_rng, fate, fpatch, tf, crossings, n_reb, n_retry, n_rej, wkeep)
         # walked (or bounced) into another tet: barycentrics there
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
 
@@ -405,8 +412,12 @@ def integrate_and_move(geo, neighbours, bface_patch, bface_normal, bface_xyz, wa
             n_rej += drej
             if fate != ACTIVE:
                 tf = t_now + dt
+    if WALL_HINDRANCE:
+        # the kept face's margin over the runner-up shrinks by at most twice the move
+        mv = math.sqrt((rx - ox0) ** 2 + (ry - oy0) ** 2 + (rz - oz0) ** 2)
+        wkeep = (wkeep[0], wkeep[1], wkeep[2] - 2.0 * mv * (1.0 + KEEP_TOL))
     return (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, gap, st_rng,
-            fate, fpatch, tf, crossings, n_reb, n_retry, n_rej)
+            fate, fpatch, tf, crossings, n_reb, n_retry, n_rej, wkeep)
 
 
 @nb.njit(cache=True, inline="always")
@@ -464,6 +475,7 @@ def _advance_chunk(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pa
         fc = _row6(fconst, i)
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
         n_cross = n_reb = n_retry = n_rej = 0
+        wkeep = (-1, -1, 0.0)   # the nearest wall face, kept over this call's steps
         for s in range(n_steps):
             ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
                 geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, fc, c, l0, l1, l2, l3,
@@ -472,11 +484,11 @@ def _advance_chunk(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pa
             smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
                    ty + 0.0, tz + 0.0)
             (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-             st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
+             st_rng, f_new, f_patch, f_t, dc, dr, dw, dj, wkeep) = integrate_and_move(
                 geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
                 wall_idx, patch_action, patch_en, patch_et, cyc, R, cf, smp, c, (l0, l1, l2, l3),
                 (rx, ry, rz), (vx, vy, vz), (wx, wy, wz), (q0, q1, q2, q3), g, st_rng, ai, sch,
-                t0 + s * dt)
+                t0 + s * dt, wkeep)
             n_cross += dc
             n_reb += dr
             n_retry += dw
@@ -581,11 +593,12 @@ def _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega
             smp = (ux, uy, uz, ox, oy, oz, fx + 0.0, fy + 0.0, fz + 0.0, tx + 0.0,
                    ty + 0.0, tz + 0.0)
         (c, l0, l1, l2, l3, rx, ry, rz, vx, vy, vz, wx, wy, wz, q0, q1, q2, q3, g,
-         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj) = integrate_and_move(
+         st_rng, f_new, f_patch, f_t, dc, dr, dw, dj, _wk) = integrate_and_move(
             geo, neighbours, bface_patch, bface_normal, bface_xyz, wall_bounds, wall_ptr,
             wall_idx, patch_action, patch_en, patch_et, cyc, R, _coef_row(coef, sp), smp, c,
             (l0, l1, l2, l3), (rx, ry, rz), (vx, vy, vz), (wx, wy, wz),
-            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], ai, sch, t_now)
+            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), gap[i], rng[i], ai, sch, t_now,
+            (-1, -1, 0.0))
         if f_new != ACTIVE:
             fate[i] = f_new
             patch[i] = f_patch

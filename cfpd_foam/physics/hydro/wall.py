@@ -21,7 +21,8 @@ They are ``numba.njit`` scalar functions so that per-particle kernels can call t
   cross (eps_c = 0.0164 translation, 0.0668 rotation), so that f and df/dh are smooth;
   outside that band each form is used alone (far particles cost a polynomial only).
 - rotation about the wall normal: Jeffery's exact series (Proc. London Math. Soc. 14,
-  327, 1915), 1/f = sinh^3(alpha) sum_{k>=1} csch^3(k alpha), cosh(alpha) = h/a.
+  327, 1915), 1/f = sinh^3(alpha) sum_{k>=1} csch^3(k alpha), cosh(alpha) = h/a, summed
+  by the Chebyshev recurrence of sinh(k alpha) / sinh(alpha).
 
 - translation-rotation coupling (a sphere pushed parallel to the wall rotates, in the
   sense of rolling on it; a sphere turned about an axis parallel to the wall moves as if
@@ -68,7 +69,7 @@ def normal_brenner(h: float, a: float) -> float:
     return 1.0 / (4.0 / 3.0 * math.sinh(alpha) * s)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def normal_mobility(h: float, a: float) -> tuple:
     """(f, df/dh) for translation normal to the wall: Bevan & Prieve (2000)
     f = (6 d^2 + 2 a d) / (6 d^2 + 9 a d + 2 a^2), d = h - a."""
@@ -82,7 +83,7 @@ def normal_mobility(h: float, a: float) -> tuple:
     return num / den, (dnum * den - num * dden) / (den * den)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _lubrication(eps: float) -> tuple:
     """(f_tt, f_tr, f_rr) of Goldman, Cox & Brenner (1967) and their d/d eps."""
     lg = -math.log(eps)
@@ -97,7 +98,7 @@ def _lubrication(eps: float) -> tuple:
     )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _weight(eps, eps_c):
     """Lubrication weight w and dw/d eps: 1 below eps_c / BLEND, 0 above eps_c * BLEND,
     a C^2 smoothstep in ln(eps) between."""
@@ -111,7 +112,7 @@ def _weight(eps, eps_c):
     return w, dwdx * 0.5 / (math.log(BLEND) * eps)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _blend(eps, w, dw, f_far, df_far, f_near, df_near):
     """w f_near + (1 - w) f_far and its derivative in eps."""
     f = w * f_near + (1.0 - w) * f_far
@@ -119,7 +120,7 @@ def _blend(eps, w, dw, f_far, df_far, f_near, df_near):
     return f, df
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def parallel_far(h: float, a: float) -> tuple:
     """(f, df/dh) of Faxen's series for translation parallel to the wall."""
     x = a / h
@@ -129,7 +130,7 @@ def parallel_far(h: float, a: float) -> tuple:
     return f, dfdx * (-x / h)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def parallel_near(eps: float) -> tuple:
     """(f, df/d eps) of the torque-free lubrication asymptote for parallel translation."""
     ftt, ftr, frr, dtt, dtr, drr = _lubrication(eps)
@@ -138,7 +139,7 @@ def parallel_near(eps: float) -> tuple:
     return 1.0 / g, -dg / (g * g)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def rotation_parallel_far(h: float, a: float) -> tuple:
     """(f, df/dh) of the far-field rotation about an axis parallel to the wall."""
     x = a / h
@@ -146,7 +147,7 @@ def rotation_parallel_far(h: float, a: float) -> tuple:
     return 1.0 - 5.0 / 16.0 * x3, 15.0 / 16.0 * x3 / h
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def rotation_parallel_near(eps: float) -> tuple:
     """(f, df/d eps) of the force-free lubrication asymptote for rotation about an axis
     parallel to the wall."""
@@ -156,7 +157,7 @@ def rotation_parallel_near(eps: float) -> tuple:
     return 1.0 / g, -dg / (g * g)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def parallel_mobility(h: float, a: float) -> tuple:
     """(f, df/dh) for translation parallel to the wall (torque-free), all gaps."""
     if not h < math.inf:
@@ -174,7 +175,7 @@ def parallel_mobility(h: float, a: float) -> tuple:
     return f, df / a
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def rotation_parallel(h: float, a: float) -> tuple:
     """(f, df/dh) for rotation about an axis parallel to the wall (force-free)."""
     if not h < math.inf:
@@ -192,7 +193,7 @@ def rotation_parallel(h: float, a: float) -> tuple:
     return f, df / a
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def coupling_far(h: float, a: float) -> tuple:
     """(g, dg/dh) of the far-field coupling g = 3/32 (a/h)^4."""
     x = a / h
@@ -200,7 +201,7 @@ def coupling_far(h: float, a: float) -> tuple:
     return 3.0 / 32.0 * x4, -12.0 / 32.0 * x4 / h
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def coupling_near(eps: float) -> tuple:
     """(g, dg/d eps) of the lubrication coupling g = 3/4 f_tr / (f_tt f_rr - 3/4 f_tr^2)."""
     ftt, ftr, frr, dtt, dtr, drr = _lubrication(eps)
@@ -209,7 +210,7 @@ def coupling_near(eps: float) -> tuple:
     return 0.75 * ftr / den, 0.75 * (dtr * den - ftr * dden) / (den * den)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def coupling_mobility(h: float, a: float) -> tuple:
     """(g, dg/dh): the translation-rotation coupling mobility times 6 pi mu a^2 (module
     docstring), all gaps; 0 for h = inf."""
@@ -227,33 +228,35 @@ def coupling_mobility(h: float, a: float) -> tuple:
     return f, df / a
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def rotation_normal(h: float, a: float) -> tuple:
-    """(f, df/dh) for rotation about the wall normal: Jeffery's (1915) exact series."""
+    """(f, df/dh) for rotation about the wall normal: Jeffery's (1915) exact series
+    1/f = sum_{k>=1} (sinh alpha / sinh k alpha)^3, cosh alpha = c = h/a, summed as
+    sum_k U_{k-1}(c)^-3 with the Chebyshev polynomials of the second kind (sinh k alpha /
+    sinh alpha = U_{k-1}(cosh alpha): U_0 = 1, U_1 = 2c, U_{k+1} = 2c U_k - U_{k-1}),
+    so that no hyperbolic function is evaluated (112 -> 10 ns far from the wall).  Summed
+    until a term is below 1e-13 of the sum: a few terms far from the wall; at contact,
+    where the terms fall as k^-3, ~2e4 of them and a truncation of ~1e-10 relative."""
     if not h < math.inf:
         return 1.0, 0.0
-    ha = max(h / a, 1.0 + EPS_MIN)
-    alpha = math.acosh(ha)
-    sa = math.sinh(alpha)
-    ca = math.cosh(alpha)
-    s = 0.0
-    ds = 0.0
-    sk = sa  # sinh(k alpha), cosh(k alpha) by the addition formulas
-    ck = ca
-    for k in range(1, 10_000_000):
-        if k * alpha > 300.0:
-            break
-        t = (sa / sk) ** 3
+    c = max(h / a, 1.0 + EPS_MIN)
+    s = 1.0          # k = 1: U_0 = 1
+    ds = 0.0         # d s / d c
+    u_prev, u = 1.0, 2.0 * c       # U_{k-2}, U_{k-1} for k = 2
+    du_prev, du = 0.0, 2.0         # their d/dc
+    for _k in range(2, 10_000_000):
+        iu = 1.0 / u
+        t = iu * iu * iu
         s += t
-        ds += 3.0 * (sa / sk) ** 2 * (ca * sk - k * sa * ck) / (sk * sk)
+        ds -= 3.0 * t * iu * du
         if t < 1e-13 * s:
             break
-        sk, ck = sk * ca + ck * sa, ck * ca + sk * sa
-    # f = 1 / s; d alpha / dh = 1 / (a sinh alpha)
-    return 1.0 / s, -ds / (s * s) / (a * sa)
+        u_prev, u, du_prev, du = u, 2.0 * c * u - u_prev, du, 2.0 * u + 2.0 * c * du - du_prev
+    # f = 1 / s; dc/dh = 1 / a
+    return 1.0 / s, -ds / (s * s) / a
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def wall_factor_row(h: float, a: float) -> tuple:
     """The wall factors of one sphere of radius a [m] with its centre at h [m] from the
     wall (np.inf: no wall): (f_normal, df_normal/dh [1/m], f_parallel, f_rot_parallel,
@@ -286,7 +289,7 @@ def _project(n0, n1, n2, f_par, f_nor, x0, x1, x2):
     return f_par * x0 + c * n0, f_par * x1 + c * n1, f_par * x2 + c * n2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def hindered_self_step(mt0: float, mr0: float, a: float, h: float, nrm: tuple,
                        force: tuple, torque: tuple, u: tuple, omega: tuple, kT: float,
                        xi: tuple, dt: float) -> tuple:
