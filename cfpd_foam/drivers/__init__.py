@@ -460,6 +460,12 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
     ready = verlet and not np.isnan(setup.verlet_forces).any()
     if ready:
         interaction[:] = setup.verlet_forces[order]
+    if not (interacts or col is not None) and n_steps > 0:
+        # nothing between the steps: the kernel loops over them (bit-identical)
+        k.lockstep_step(M, F, B, R, par, fconst_t, coef_t, species, none, r, v, omega, q,
+                        cell, fate, patch, t_fate, rng, gap, am, m, rho, scheme, t0, stats,
+                        n_steps)
+        n_steps = 0
     for s in range(n_steps):
         if not ready:
             forces(step0 + s)

@@ -550,6 +550,7 @@ def _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega
     uvt, ovt, lapU, G_vert = F
     patch_action, patch_en, patch_et, cy0, cy1, cy2, cy3, cy4, cy5 = B
     cyc = (cy0, cy1, cy2, cy3, cy4, cy5)
+    faxen = R[3]
     for i in range(k0, k1):
         j = i + PREFETCH_AHEAD
         if j < k1:
@@ -568,9 +569,11 @@ def _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega
             prefetch_row(geo, cj, 64)
             prefetch_row(uvt, cj, 0)
             prefetch_row(uvt, cj, 64)
-            prefetch_row(ovt, cj, 0)
-            prefetch_row(ovt, cj, 64)
-            prefetch_row(lapU, cj, 0)
+            if ROTATION:
+                prefetch_row(ovt, cj, 0)
+                prefetch_row(ovt, cj, 64)
+            if faxen:
+                prefetch_row(lapU, cj, 0)
             prefetch_row(neighbours, cj, 0)
         if fate[i] != ACTIVE:
             continue
@@ -609,9 +612,13 @@ def _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega
 
 @nb.njit(cache=True, parallel=True)
 def lockstep_step(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega, q, cell,
-                  fate, patch, t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats):
-    """One step of dt [s] from t_now [s] for every ACTIVE particle (the lockstep driver's
-    step): sample the flow and the local terms, add the particle's row of interaction
+                  fate, patch, t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats,
+                  n_steps=1):
+    """n_steps steps of dt [s] from t_now [s] for every ACTIVE particle, all of them one
+    step at a time (the lockstep driver's step; n_steps > 1 only when nothing is computed
+    between steps, so that the loop over steps is not a Python loop of calls, each of
+    which cost ~0.13 ms of argument checking): sample the flow and the local terms, add
+    the particle's row of interaction
     (N, 6) (the pair and many-body forces and torques [N, N m] of the step, computed by
     the driver from the state at the step's start; (0, 6): no interactions), update,
     walk, boundaries.  Arguments
@@ -621,11 +628,15 @@ def lockstep_step(M, F, B, R, par, fconst, coef, species, interaction, r, v, ome
     species[i] (``drivers.species_table``: particles of the same size and material share
     a row, so that a step reads 192 bytes less per particle from memory)."""
     n = r.shape[0]
-    for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
-        k0 = ch * LOCKSTEP_CHUNK
-        _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega, q, cell, fate,
-                    patch, t_fate, rng, gap, a, m, rho_p, scheme, t_now, stats, k0,
-                    min(k0 + LOCKSTEP_CHUNK, n))
+    dt = R[2]
+    for s in range(n_steps):
+        # the time as the driver's Python loop computes it, t0 + s dt: the same rounding
+        t_s = t_now + s * dt
+        for ch in nb.prange((n + LOCKSTEP_CHUNK - 1) // LOCKSTEP_CHUNK):
+            k0 = ch * LOCKSTEP_CHUNK
+            _step_chunk(M, F, B, R, par, fconst, coef, species, interaction, r, v, omega, q,
+                        cell, fate, patch, t_fate, rng, gap, a, m, rho_p, scheme, t_s, stats,
+                        k0, min(k0 + LOCKSTEP_CHUNK, n))
 
 
 @nb.njit(cache=True)
