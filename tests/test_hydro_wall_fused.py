@@ -11,6 +11,7 @@ import pytest
 
 from cfpd_foam import config as cfgmod
 from cfpd_foam.drivers import HydroSetup, advance, pack_terms, setup_run
+from cfpd_foam.drivers.build import kernels_for
 from cfpd_foam.integrators import SCHEME_OVERDAMPED
 from cfpd_foam.mesh import locate, wall_candidates, wall_distance
 from cfpd_foam.particles import ACTIVE, make_particles
@@ -80,6 +81,62 @@ def test_fused_wall_hindrance_matches_the_lockstep_path(pipe_loaded):
                                atol=1e-12 * np.abs(pl.v[act]).max())
     free, _r0, _s = _run(mesh, flow, r, cell, "lockstep", False, ptr, idx, 3)
     assert np.abs(free.r[act] - pf.r[act]).max() > 0.05 * scale
+
+
+def test_kept_wall_face_across_calls(pipe_loaded):
+    """The fused step keeps each particle's nearest wall face from one ``advance`` call to
+    the next (``RunSetup.wall_kept``): 6 steps in calls of 1, 2 and 3 give the result of
+    one call of 6, bit for bit; the rows hold the particles' end positions; and a
+    particle moved between calls (here: all, by 0.3 a) is searched again, so the run
+    still equals the lockstep path's to rounding."""
+    mesh, flow = pipe_loaded.mesh, pipe_loaded.flow(1000.0, 1e-3)
+    ptr, idx = wall_candidates(mesh, np.array([t == "wall" for t in mesh.patch_types]),
+                               10 * A)
+    r, cell = _near_wall(mesh, 400, seed=5, ptr=ptr, idx=idx)
+    one, _r0, _s = _run(mesh, flow, r, cell, "fused", True, ptr, idx, 6)
+    p = make_particles(r, np.full(r.shape[0], A), np.full(r.shape[0], RHO_P), cell, seed=7)
+    ctx = RunContext(rho_f=flow.rho, mu=flow.mu, gravity=(0.0, -9.81, 0.0), temperature=300.0)
+    hydro = HydroSetup(HydroOptions(interactions=False, wall_hindrance=True), KT)
+    kw = dict(dt=1e-3, mu=flow.mu, rho_f=flow.rho, kT=KT,
+              scheme=np.full(p.n, SCHEME_OVERDAMPED, np.int8),
+              terms=pack_terms({"gravity": {}}, ctx), hydro=hydro, wall_ptr=ptr,
+              wall_idx=idx, wall_reach=10 * A)
+    s = setup_run(mesh, p, driver="fused", **kw)
+    assert s.wall_kept.shape == (p.n, 6)
+    t = 0.0
+    for n in (1, 2, 3):
+        advance(mesh, flow, p, s, n, t)
+        t += n * 1e-3
+    np.testing.assert_array_equal(p.r, one.r)
+    np.testing.assert_array_equal(p.rng, one.rng)
+    act = p.fate == ACTIVE
+    assert act.sum() > 0.9 * p.n
+    np.testing.assert_array_equal(s.wall_kept[act, 3:], p.r[act])
+    assert np.all(s.wall_kept[act, 0] >= 0)
+    k = kernels_for(s.spec)
+    j = int(np.flatnonzero(act)[0])
+    kept = k._kept_load(s.wall_kept, j, *p.r[j])
+    assert kept == (int(s.wall_kept[j, 0]), int(s.wall_kept[j, 1]), s.wall_kept[j, 2])
+    assert k._kept_load(s.wall_kept, j, p.r[j, 0], p.r[j, 1], p.r[j, 2] + 1e-12) == (-1, -1,
+                                                                                   0.0)
+    # moved between calls: searched again (compared with the lockstep path from there)
+    pl = make_particles(r, np.full(r.shape[0], A), np.full(r.shape[0], RHO_P), cell, seed=7)
+    sl = setup_run(mesh, pl, driver="lockstep", **kw)
+    advance(mesh, flow, pl, sl, 6, 0.0)
+    shift = np.array([0.0, 0.0, 0.3 * A])
+    for q in (p, pl):
+        q.r[:] += shift
+        q.cell[:] = locate(mesh, q.r)
+    ok = (p.cell >= 0) & (p.fate == ACTIVE)
+    p.fate[~ok] = pl.fate[~ok] = 2          # out of the mesh after the shift: left out
+    r1 = pl.r.copy()
+    advance(mesh, flow, p, s, 2, t)
+    advance(mesh, flow, pl, sl, 2, t)
+    act = (p.fate == ACTIVE) & (pl.fate == ACTIVE)
+    assert act.sum() > 0.8 * p.n
+    disp = pl.r[act] - r1[act]
+    np.testing.assert_allclose(p.r[act] - r1[act], disp, rtol=0,
+                               atol=1e-12 * np.abs(disp).max())
 
 
 def test_auto_driver_is_fused_for_the_wall_hindered_self_mobility(pipe_case):

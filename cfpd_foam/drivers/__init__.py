@@ -75,6 +75,9 @@ class RunSetup:
     computed them, allocated here for a Verlet run, so that the setups of shortened
     steps, ``dataclasses.replace`` copies, share it);
     cyclic: the cyclic pairs (``cyclic.cyclic_table``; None: the mesh has none);
+    wall_kept: (N, 6) the fused wall-hindrance step's nearest wall face of each particle,
+    kept between calls (allocated here for such a run; a cache, not state: a particle
+    moved since is searched again);
     interaction_stats: their counters
     (pair_collisions, max_overlap relative to a_i + a_j, collisions_uncorrected,
     max_candidate_pairs; with soft contacts max_contact_overlap relative to a_i + a_j
@@ -111,6 +114,7 @@ class RunSetup:
     walls: WallForceSetup | None = None
     verlet_forces: np.ndarray | None = None
     cyclic: CyclicTable | None = None
+    wall_kept: np.ndarray | None = None
     interaction_stats: dict = field(default_factory=lambda: {
         "pair_collisions": 0, "max_overlap": 0.0, "collisions_uncorrected": 0,
         "max_candidate_pairs": 0})
@@ -147,6 +151,11 @@ class RunSetup:
                              bool(self.coef[:, C_NOISE].any()),
                              bool(self.coef[:, C_NOISE_R].any()),
                              self.driver == "fused" and self.hydro_self)
+        if self.spec.wall_hindrance and (self.wall_kept is None
+                                         or self.wall_kept.shape[0] != self.scheme.shape[0]):
+            # each particle's nearest wall face, kept from one ``advance`` call to the next
+            # (``kernels._kept_load``: used only while the particle has not been moved)
+            self.wall_kept = np.full((self.scheme.shape[0], 6), -1.0)
         if self.interacting and self.driver != "lockstep" and not self.hydro_self:
             raise ValueError("pair forces and collisions need the lockstep driver")
         if self.interacting and tracer.any():
@@ -394,7 +403,7 @@ def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
             s.stats)
     with nb.parallel_chunksize(chunk):
         if s.driver == "fused":
-            k.advance_fused(*args)
+            k.advance_fused(*args, s.wall_kept)
         else:
             _advance_lockstep_sorted(k, args, order, mesh, flow, p.id, s, p.inertia)
 

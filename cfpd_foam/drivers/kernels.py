@@ -442,7 +442,8 @@ def _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
 def _advance_chunk(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
-                   rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats, k0, k1):
+                   rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats, wall_kept, k0,
+                   k1):
     """All n_steps steps of the ACTIVE particles order[k0:k1] (``advance_fused``'s
     chunks), each particle's steps back to back.  Serial, run on chunks from threads
     (``chunks.run_chunks``; the GIL is released): numba's parallel loop around it cost
@@ -475,7 +476,9 @@ def _advance_chunk(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pa
         fc = _row6(fconst, i)
         l0, l1, l2, l3 = bary(geo, c, rx, ry, rz)
         n_cross = n_reb = n_retry = n_rej = 0
-        wkeep = (-1, -1, 0.0)   # the nearest wall face, kept over this call's steps
+        wkeep = (-1, -1, 0.0)   # the nearest wall face, kept over the steps
+        if WALL_HINDRANCE and wall_kept.shape[0] > 0:
+            wkeep = _kept_load(wall_kept, i, rx, ry, rz)
         for s in range(n_steps):
             ux, uy, uz, ox, oy, oz, fx, fy, fz, tx, ty, tz = sample_and_forces(
                 geo, neighbours, tets, uvt, ovt, lapU, G_vert, R, par, fc, c, l0, l1, l2, l3,
@@ -500,6 +503,31 @@ def _advance_chunk(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pa
                 break
         _store(r, v, omega, q, cell, rng, gap, stats, i, c, rx, ry, rz, vx, vy, vz, wx, wy, wz,
                (q0, q1, q2, q3), g, st_rng, (n_cross, n_reb, n_retry, n_rej))
+        if WALL_HINDRANCE and wall_kept.shape[0] > 0:
+            _kept_store(wall_kept, i, wkeep, rx, ry, rz)
+
+
+@nb.njit(cache=True, inline="always")
+def _kept_load(wall_kept, i, rx, ry, rz):
+    """Particle i's kept nearest wall face (face, tet, margin) from row i of wall_kept
+    (N, 6) = (face, tet, margin, x, y, z), if the row was stored at the particle's
+    present centre (bit for bit: nothing moved it since); else none, (-1, -1, 0.0)."""
+    if (wall_kept[i, 3] == rx and wall_kept[i, 4] == ry and wall_kept[i, 5] == rz
+            and wall_kept[i, 0] >= 0.0):
+        return (np.int64(wall_kept[i, 0]), np.int64(wall_kept[i, 1]), wall_kept[i, 2])
+    return (-1, -1, 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _kept_store(wall_kept, i, wkeep, rx, ry, rz):
+    """Store particle i's kept face wkeep and its centre (rx, ry, rz) [m] in row i of
+    wall_kept (``_kept_load``)."""
+    wall_kept[i, 0] = wkeep[0]
+    wall_kept[i, 1] = wkeep[1]
+    wall_kept[i, 2] = wkeep[2]
+    wall_kept[i, 3] = rx
+    wall_kept[i, 4] = ry
+    wall_kept[i, 5] = rz
 
 
 # particles per chunk of the fused driver, at least (a chunk is a call from a thread)
@@ -510,7 +538,8 @@ FUSED_CHUNKS_PER_THREAD = 16
 
 
 def advance_fused(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, patch, t_fate,
-                  rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats) -> None:
+                  rng, gap, a, m, rho_p, scheme, n_steps, t0, order, stats,
+                  wall_kept=None) -> None:
     """Advance every ACTIVE particle by n_steps steps of dt [s] from t0 [s], each
     particle's steps back to back (no interactions), on ``numba.get_num_threads()``
     threads.
@@ -523,10 +552,14 @@ def advance_fused(M, F, B, R, par, fconst, coef, r, v, omega, q, cell, fate, pat
     (``step_coefficients``), par the packed term parameters, fconst (N, 6) the constant
     terms (``constant_force_table``), order (N,) the processing
     order (particles by tet, so that a thread's particles share cached tets).
+    wall_kept (N, 6): each particle's nearest wall face kept from one call to the next
+    by a wall-hindrance build (``_kept_load``; None or no rows: none kept).
     """
+    if wall_kept is None:
+        wall_kept = np.zeros((0, 6))
     run_chunks(_advance_chunk, order.shape[0], M, F, B, R, par, fconst, coef, r, v, omega, q,
                cell, fate, patch, t_fate, rng, gap, a, m, rho_p, scheme, n_steps, t0, order,
-               stats, min_parallel=2 * FUSED_MIN_CHUNK,
+               stats, wall_kept, min_parallel=2 * FUSED_MIN_CHUNK,
                chunks_per_thread=FUSED_CHUNKS_PER_THREAD)
 
 
