@@ -24,6 +24,7 @@ from .drivers import (
     RunSetup,
     WallForceSetup,
     advance,
+    coefficient_kT,
     pack_terms,
     setup_run,
 )
@@ -647,8 +648,9 @@ def _short_setup(job: Job, dt: float) -> RunSetup:
         p = job.particles
         coef = np.empty_like(s.coef)
         drag = np.ones(p.n) if s.drag_factor is None else s.drag_factor
-        step_coefficients(s.scheme, p.a, p.m, p.inertia, drag, s.mu, s.kT, float(dt),
-                          s.rotation, bool(job.cfg.brownian_torque), coef)
+        step_coefficients(s.scheme, p.a, p.m, p.inertia, drag, s.mu,
+                          coefficient_kT(s.kT, s.hydro), float(dt), s.rotation,
+                          bool(job.cfg.brownian_torque), coef)
         memo.clear()
         memo[dt] = dataclasses.replace(s, dt=float(dt), coef=coef)
     return memo[dt]

@@ -139,6 +139,39 @@ def test_kept_wall_face_across_calls(pipe_loaded):
                                atol=1e-12 * np.abs(disp).max())
 
 
+@pytest.mark.parametrize("driver", ["auto", "lockstep"])
+def test_hydrodynamic_run_with_a_shortened_step(pipe_case, driver):
+    """deltaT 0.7 ms does not divide writeInterval 3 ms nor endTime 10 ms: each interval
+    ends with a shortened step, whose coefficients are built as the run's (without the
+    kernels' noise, the hydrodynamic step drawing its own).  The run finishes with outputs
+    at 0, 3, 6, 9, 10 ms and every particle accounted for, on the fused driver (auto) and
+    on the lockstep one; they agree (float32 outputs) (it stopped with a traceback)."""
+    import json
+
+    import h5py
+
+    from cfpd_foam.track import main
+
+    pos = {}
+    for d in ("auto", driver):
+        name = f"hydro_short_{d}"
+        assert main([str(pipe_case), "--model", "brownian", "--n", "200", "--dt", "7e-4",
+                     "--end-time", "0.01", "--write-interval", "0.003", "--name", name,
+                     "--overwrite", "--no-progress", "-q", "--set", "particle.diameter=1e-6",
+                     "--set", f"driver={d}", "--set", "hydrodynamics.enabled=true",
+                     "--set", "hydrodynamics.interactions=false",
+                     "--set", "hydrodynamics.wallHindrance=true"]) == 0
+        run = pipe_case / "postProcessing" / "cfpd" / name
+        s = json.loads((run / "summary.json").read_text())
+        assert s["finished"] and s["end_time_s"] == 0.01
+        assert s["active"] + s["deposited"]["total"] + s["escaped"]["total"] == s["injected"]
+        with h5py.File(run / "trajectories.h5") as f:
+            t = f["particles/tracked/position/time"][()]
+            pos[d] = f["particles/tracked/position/value"][()]
+        np.testing.assert_allclose(t, [0.0, 0.003, 0.006, 0.009, 0.01], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(pos[driver], pos["auto"], rtol=0, atol=1e-10)
+
+
 def test_auto_driver_is_fused_for_the_wall_hindered_self_mobility(pipe_case):
     """'driver auto' picks the fused driver for hydrodynamics without interactions and
     with wall hindrance (overdamped particles), the lockstep driver otherwise."""

@@ -48,8 +48,8 @@ from .kernels import (
 DRIVERS = ("fused", "lockstep")
 
 __all__ = ["DRIVERS", "CollisionSetup", "HydroSetup", "PairSetup", "RunSetup", "N_STATS",
-           "WallForceSetup", "STAT_NAMES", "advance", "advance_particles", "pack_terms",
-           "setup_run"]
+           "WallForceSetup", "STAT_NAMES", "advance", "advance_particles", "coefficient_kT",
+           "pack_terms", "setup_run"]
 
 
 @dataclass
@@ -357,7 +357,7 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
     drag_factor = (np.ones(n) if drag_factor is None
                    else np.ascontiguousarray(np.broadcast_to(drag_factor, (n,)), np.float64))
     step_coefficients(scheme, particles.a, particles.m, particles.inertia, drag_factor,
-                      float(mu), 0.0 if hydro is not None else float(kT), float(dt),
+                      float(mu), coefficient_kT(kT, hydro), float(dt),
                       bool(rotation), bool(brownian_torque), coef)
     return RunSetup(dt=float(dt), kT=float(kT), rho_f=float(rho_f), mu=float(mu), J=float(J),
                     faxen=bool(faxen), rotation=bool(rotation), scheme=scheme, coef=coef,
@@ -369,6 +369,12 @@ def setup_run(mesh, particles: ParticleSet, *, dt: float, mu: float, rho_f: floa
                     schiller_naumann=bool(schiller_naumann), plane_axis=int(plane_axis),
                     pairs=pairs, collisions=collisions, hydro=hydro, walls=walls,
                     cyclic=cyclic)
+
+
+def coefficient_kT(kT: float, hydro: HydroSetup | None) -> float:
+    """The thermal energy [J] the kernels' step coefficients are built with: kT, or 0 with
+    hydrodynamics, whose Brownian motion is its own (``HydroSetup.kT``)."""
+    return 0.0 if hydro is not None else float(kT)
 
 
 def advance(mesh, flow, particles: ParticleSet, setup: RunSetup, n_steps: int,
