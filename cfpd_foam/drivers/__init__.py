@@ -475,13 +475,13 @@ def _advance_lockstep_sorted(k, args, order: np.ndarray, mesh, flow, ids: np.nda
     ready = verlet and not np.isnan(setup.verlet_forces).any()
     if ready:
         interaction[:] = setup.verlet_forces[order]
-    if not (interacts or col is not None) and n_steps > 0:
-        # nothing between the steps: the kernel loops over them (bit-identical)
+    between = interacts or col is not None   # something is computed between the steps
+    if not between and n_steps > 0:
+        # nothing is: the kernel loops over the steps (bit-identical)
         k.lockstep_step(M, F, B, R, par, fconst_t, coef_t, species, none, r, v, omega, q,
                         cell, fate, patch, t_fate, rng, gap, am, m, rho, scheme, t0, stats,
                         n_steps)
-        n_steps = 0
-    for s in range(n_steps):
+    for s in range(n_steps if between else 0):
         if not ready:
             forces(step0 + s)
         if hydro is not None:

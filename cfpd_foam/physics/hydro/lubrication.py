@@ -181,6 +181,16 @@ def pair_block(x1, x2, a1: float, a2: float, mu: float, xi_c: float) -> np.ndarr
     return out
 
 
+@nb.njit(cache=True, inline="always")
+def _pair_gap(pos, a, i, j) -> float:
+    """The gap xi = 2 (r - a_i - a_j) / (a_i + a_j) of spheres i and j (rows of pos, a)."""
+    dx = pos[i, 0] - pos[j, 0]
+    dy = pos[i, 1] - pos[j, 1]
+    dz = pos[i, 2] - pos[j, 2]
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return 2.0 * (r - a[i] - a[j]) / (a[i] + a[j])
+
+
 @nb.njit(cache=True)
 def add_lubrication(pos, a, mu, xi_c, r_mat):
     """r_mat (6N, 6N) += the lubrication blocks of every pair with gap xi < xi_c
@@ -191,11 +201,7 @@ def add_lubrication(pos, a, mu, xi_c, r_mat):
     n_clamped = 0
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dz = pos[i, 2] - pos[j, 2]
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            xi = 2.0 * (r - a[i] - a[j]) / (a[i] + a[j])
+            xi = _pair_gap(pos, a, i, j)
             if xi >= xi_c:
                 continue
             n_pairs += 1
@@ -303,11 +309,7 @@ def _add_strain_force(pos, a, mu, xi_c, e5, basis, out):
     n = pos.shape[0]
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dz = pos[i, 2] - pos[j, 2]
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if 2.0 * (r - a[i] - a[j]) / (a[i] + a[j]) >= xi_c:
+            if _pair_gap(pos, a, i, j) >= xi_c:
                 continue
             blk = pair_strain_block(pos[i], pos[j], a[i], a[j], mu, xi_c, basis)
             idx = (i, j)
